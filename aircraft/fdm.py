@@ -1,0 +1,120 @@
+"""The one interface both flight-dynamics backends implement.
+
+A backend is chosen once at start-up (:func:`make_fdm`); the simulation loop then calls
+only the methods below, so no step contains an ``if fdm == ...`` ladder.
+
+Shapes: N aircraft; states ``(N, 12)`` in ``aircraft.state.STATE_NAMES`` order (SI,
+radians, x north / y east / h up); controls ``(N, 4)`` in ``CONTROL_NAMES`` order
+(throttle in [0, 1], surfaces in radians).
+"""
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class FDMError(RuntimeError):
+    """A flight-dynamics failure (NaN, ground strike, stall, trim failure).
+
+    Attributes
+    ----------
+    aircraft : int or None
+        1-based aircraft number, as in the paper, or None if not aircraft-specific.
+    t_s : float or None
+        Simulation time of the failure.
+    """
+
+    def __init__(self, message: str, aircraft: int | None = None, t_s: float | None = None):
+        super().__init__(message)
+        self.aircraft = aircraft
+        self.t_s = t_s
+
+
+class TrimError(FDMError):
+    """No trim exists (or none was found) at the requested flight condition."""
+
+
+@runtime_checkable
+class FleetFDM(Protocol):
+    """N aircraft stepped in lockstep on one clock.
+
+    Time is ``tick * dt_s`` with an integer tick counter, never a running sum of dt.
+    """
+
+    n: int  # number of aircraft
+    dt_s: float  # integration step (s), e.g. 1/120
+
+    @property
+    def tick(self) -> int:
+        """Integer number of FDM steps since the last reset."""
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time, ``tick * dt_s``."""
+
+    def reset(self, V_mps: np.ndarray, h_m: np.ndarray, psi_rad: np.ndarray,
+              x_m: np.ndarray, y_m: np.ndarray, phi_rad: np.ndarray | None = None) -> np.ndarray:
+        """Trim each aircraft at its speed, altitude and bank (level flight; a steady
+        coordinated turn when bank != 0), place it at (x, y, h) heading psi, zero the
+        clock, and return the trim controls, shape (N, 4).
+
+        Raises :class:`TrimError` naming the aircraft and the flight condition if a trim fails.
+        """
+
+    def step(self, controls: np.ndarray, n_steps: int = 1) -> None:
+        """Hold ``controls`` (N, 4) and advance every aircraft by ``n_steps * dt_s``.
+
+        Surface commands beyond the surface limits are clipped; actuators are rate limited.
+        Raises :class:`FDMError` on divergence (NaN, ground, stall), naming aircraft and time.
+        """
+
+    def state(self) -> np.ndarray:
+        """Current fleet state, (N, 12), SI and radians (a fresh array)."""
+
+    def angular_accel_rps2(self) -> np.ndarray:
+        """Body angular accelerations [p_dot, q_dot, r_dot] of the last step, (N, 3)."""
+
+    def thrust_n(self) -> np.ndarray:
+        """Engine thrust along the body x axis, (N,), newtons."""
+
+    def surfaces_rad(self) -> np.ndarray:
+        """Actual surface positions [elevator, aileron, rudder] after actuators, (N, 3)."""
+
+    def set_disturbance_moment(self, moment_nm: np.ndarray) -> None:
+        """Apply an external body-axis moment [L, M, N] (N, 3) in N·m until changed."""
+
+    def set_kinematic_disturbance(self, w1_rps: np.ndarray) -> None:
+        """Add w1 (N, 3) rad/s to the Euler-angle rates [phi_dot, theta_dot, psi_dot]
+        (the paper's w1, eq. 1) until changed.
+
+        Backends that cannot inject a kinematic disturbance raise NotImplementedError;
+        see ``supports_kinematic_disturbance``.
+        """
+
+    supports_kinematic_disturbance: bool
+
+
+def make_fdm(kind: str, n: int, dt_s: float, aero_scale: float | dict = 1.5, **options) -> FleetFDM:
+    """Build a fleet FDM backend by name: ``"analytic"`` or ``"jsbsim"``.
+
+    Parameters
+    ----------
+    kind : {"analytic", "jsbsim"}
+    n : int
+        Number of aircraft.
+    dt_s : float
+        Integration step (s).
+    aero_scale : float or dict
+        C_act = k * C_nom; one k for every coefficient, or a dict by axis
+        (``drag, side, lift, roll, pitch, yaw``).
+    """
+    if kind == "analytic":
+        from aircraft.analytic_fdm import AnalyticFleet
+
+        return AnalyticFleet(n=n, dt_s=dt_s, aero_scale=aero_scale, **options)
+    if kind == "jsbsim":
+        from aircraft.jsbsim_fdm import JSBSimFleet
+
+        return JSBSimFleet(n=n, dt_s=dt_s, aero_scale=aero_scale, **options)
+    raise ValueError(f"unknown FDM backend {kind!r}; expected 'analytic' or 'jsbsim'")
