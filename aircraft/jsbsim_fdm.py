@@ -1,0 +1,590 @@
+"""JSBSim backend of :class:`aircraft.fdm.FleetFDM`: N perturbed A4 instances in lockstep.
+
+This is the only module (with :mod:`aircraft.jsbsim_model`) that imports jsbsim at run time
+and handles feet, pounds and degrees (issue 3, items 1–4). Everything that crosses its
+public API is SI and radians in the shared local frame of :mod:`aircraft.geodesy`.
+
+Speed: property nodes are looked up once (``get_property_manager().get_node``) and their
+bound getters/setters kept in lists; a state read is 12 getter calls per instance and one
+set of vectorised numpy conversions for the fleet (``shared/notes/JSBSIM.md`` "Speed").
+"""
+from __future__ import annotations
+
+import math
+import os
+from collections import deque
+from pathlib import Path
+from typing import Mapping
+
+import jsbsim
+import numpy as np
+
+from aircraft.fdm import FDMError, TrimError
+from aircraft.geodesy import LocalFrame
+from aircraft.jsbsim_model import (
+    CMD_PROPERTY,
+    DISTURBANCE_MOMENTS,
+    POS_PROPERTY,
+    SCALE_PROPERTY,
+    aero_function_axes,
+    built_model,
+    disturbance_property,
+)
+from aircraft.state import N_CONTROL, N_STATE, S, check_dt
+from aircraft.units import (DEG_TO_RAD, FT_TO_M, LBF_TO_N, LBFFT_TO_NM, M_TO_FT, RAD_TO_DEG,
+                            SLUG_TO_KG, SLUGFT2_TO_KGM2)
+
+SUPPORTED_AIRCRAFT: tuple[str, ...] = ("A4",)
+AERO_SCALE_AXES: tuple[str, ...] = tuple(SCALE_PROPERTY)  # drag, side, lift, roll, pitch, yaw
+
+# Choice (the paper gives no location): shared-frame origin 40° N, 0° E at sea level.
+DEFAULT_ORIGIN_RAD: tuple[float, float] = (40.0 * DEG_TO_RAD, 0.0)
+# Choice: |alpha| beyond 20° counts as stall (the A4 CL table peaks at 0.26 rad ≈ 15°).
+ALPHA_STALL_RAD = 20.0 * DEG_TO_RAD
+TRIM_MODE_FULL = 1  # jsbsim FGTrim modes (JSBSIM.md)
+TRIM_MODE_TURN = 5
+_LOG_KEEP = 20  # JSBSim error messages kept for error reports
+
+# State read, in the order of the raw columns (converted in JSBSimFleet._read_state).
+_STATE_PROPS: tuple[str, ...] = (
+    "velocities/vt-fps",  # V, true airspeed
+    "aero/alpha-rad",
+    "aero/beta-rad",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",  # [0, 2π): unwrapped against the previous read
+    "position/lat-geod-rad",
+    "position/long-gc-rad",
+    "position/h-sl-ft",
+)
+_ACCEL_PROPS = ("accelerations/pdot-rad_sec2", "accelerations/qdot-rad_sec2",
+                "accelerations/rdot-rad_sec2")
+_SURFACE_PROPS = (POS_PROPERTY["elevator"], POS_PROPERTY["aileron"], POS_PROPERTY["rudder"])
+_CMD_PROPS = ("fcs/throttle-cmd-norm", CMD_PROPERTY["elevator"], CMD_PROPERTY["aileron"],
+              CMD_PROPERTY["rudder"])
+_MOMENT_PROPS = tuple(disturbance_property(name) for name in DISTURBANCE_MOMENTS)
+_NORM_CMD_PROPS = ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm", "fcs/aileron-cmd-norm",
+                   "fcs/roll-trim-cmd-norm", "fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm")
+_THRUST_PROP = "propulsion/engine/thrust-lbs"
+_TWO_PI = 2.0 * math.pi
+_WRAP_COLS = [S.psi, S.y]  # raw columns unwrapped in _read_state: psi, longitude
+
+
+class _KeepErrorsLogger(jsbsim.FGLogger):
+    """Swallow JSBSim console messages; keep the last few of level ERROR or worse so a
+    failure report can say why (e.g. "wdot doesn't appear to be trimmable")."""
+
+    def __init__(self):
+        super().__init__()
+        self.errors: deque[str] = deque(maxlen=_LOG_KEEP)
+        self._level = jsbsim.LogLevel.BULK
+
+    def set_level(self, level):
+        self._level = level
+
+    def message(self, message):
+        if self._level >= jsbsim.LogLevel.ERROR and message.strip():
+            self.errors.append(message.strip())
+
+    def flush(self):
+        pass
+
+    def file_location(self, filename, line):
+        pass
+
+    def format(self, fmt):
+        pass
+
+
+def _silence_jsbsim() -> None:
+    """Silence JSBSim's console (call before creating an FGFDMExec): JSBSIM_DEBUG=0 hides
+    the start-up banner, the logger swallows trim and run-time messages (JSBSIM.md)."""
+    os.environ["JSBSIM_DEBUG"] = "0"
+    if not isinstance(jsbsim.get_logger(), _KeepErrorsLogger):
+        jsbsim.set_logger(_KeepErrorsLogger())
+
+
+def _recent_jsbsim_errors() -> str:
+    lg = jsbsim.get_logger()
+    errors = getattr(lg, "errors", None)
+    if not errors:
+        return ""
+    text = "; ".join(errors)
+    errors.clear()
+    return f" (JSBSim: {text})"
+
+
+def parse_aero_scale(aero_scale: float | Mapping[str, float]) -> dict[str, float]:
+    """Return ``{axis: k}`` for the six axes from one k or a partial dict (missing axes: 1).
+
+    Raises
+    ------
+    ValueError
+        A k that is not a finite number > 0, or an unknown axis name.
+    """
+    if isinstance(aero_scale, Mapping):
+        unknown = set(aero_scale) - set(AERO_SCALE_AXES)
+        if unknown:
+            raise ValueError(f"aero_scale axes {sorted(unknown)} unknown; expected a subset of "
+                             f"{list(AERO_SCALE_AXES)}")
+        scale = {axis: aero_scale.get(axis, 1.0) for axis in AERO_SCALE_AXES}
+    else:
+        scale = {axis: aero_scale for axis in AERO_SCALE_AXES}
+    out = {}
+    for axis, k in scale.items():
+        try:
+            kf = float(k)
+        except (TypeError, ValueError):
+            raise ValueError(f"aero_scale[{axis!r}] = {k!r}; expected a number > 0") from None
+        if not math.isfinite(kf) or kf <= 0.0:
+            raise ValueError(f"aero_scale[{axis!r}] = {k!r}; expected a finite scale factor "
+                             "k > 0 (C_act = k * C_nom)")
+        out[axis] = kf
+    return out
+
+
+def _fleet_vector(value, n: int, name: str) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    try:
+        a = np.broadcast_to(a, (n,)).copy()
+    except ValueError:
+        raise ValueError(f"{name} has shape {a.shape}; expected a scalar or ({n},)") from None
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"{name}: aircraft {i + 1} has {a[i]!r}; expected a finite number")
+    return a
+
+
+def _air_start_and_trim(fdm, V_mps, h_m, psi_rad, phi_rad, lat_rad, lon_rad) -> None:
+    """Air start one instance (ic/* in ft and rad; JSBSIM.md "Air start"), engine running,
+    gear up, then FGTrim FULL (level) or TURN (bank != 0). Raises jsbsim.TrimFailureError."""
+    _recent_jsbsim_errors()  # drop stale messages so a failure report shows this trim's
+    fdm["ic/h-sl-ft"] = float(h_m) * M_TO_FT
+    fdm["ic/vt-fps"] = float(V_mps) * M_TO_FT
+    fdm["ic/psi-true-rad"] = float(psi_rad)
+    fdm["ic/phi-rad"] = float(phi_rad)
+    fdm["ic/gamma-rad"] = 0.0
+    fdm["ic/lat-geod-rad"] = float(lat_rad)
+    fdm["ic/long-gc-rad"] = float(lon_rad)
+    fdm.run_ic()
+    fdm.get_propulsion().init_running(-1)
+    fdm["gear/gear-cmd-norm"] = 0.0
+    fdm.do_trim(TRIM_MODE_TURN if phi_rad != 0.0 else TRIM_MODE_FULL)
+
+
+def stock_trim(V_mps: float, h_m: float, phi_rad: float = 0.0, psi_rad: float = 0.0,
+               origin: tuple[float, ...] = DEFAULT_ORIGIN_RAD) -> dict[str, float]:
+    """Trim the unmodified stock A4 (``load_model("A4")``) at the origin of the frame.
+
+    The reference for "with k = 1 the perturbed copy trims exactly as the stock A4".
+    Returns ``throttle``, ``elevator_rad``, ``aileron_rad``, ``rudder_rad``, ``alpha_rad``,
+    ``theta_rad``, ``phi_rad``. Raises :class:`TrimError` if FGTrim fails.
+    """
+    _silence_jsbsim()
+    frame = LocalFrame(*(float(v) for v in origin))
+    fdm = jsbsim.FGFDMExec(str(Path(jsbsim.get_default_root_dir())))
+    fdm.load_model("A4")
+    try:
+        _air_start_and_trim(fdm, V_mps, h_m, psi_rad, phi_rad, frame.lat0_rad, frame.lon0_rad)
+    except jsbsim.TrimFailureError:
+        raise TrimError(f"stock A4 trim failed at V = {V_mps:g} m/s, h = {h_m:g} m, bank = "
+                        f"{phi_rad:g} rad{_recent_jsbsim_errors()}") from None
+    return {"throttle": fdm["fcs/throttle-cmd-norm"],
+            "elevator_rad": fdm[POS_PROPERTY["elevator"]],
+            "aileron_rad": fdm[POS_PROPERTY["aileron"]],
+            "rudder_rad": fdm[POS_PROPERTY["rudder"]],
+            "alpha_rad": fdm["aero/alpha-rad"], "theta_rad": fdm["attitude/theta-rad"],
+            "phi_rad": fdm["attitude/phi-rad"]}
+
+
+class JSBSimFleet:
+    """N perturbed JSBSim A4 instances on one integer clock (:class:`~aircraft.fdm.FleetFDM`).
+
+    Parameters
+    ----------
+    n : int
+        Number of aircraft (>= 1).
+    dt_s : float
+        FDM step (s); default 1/120.
+    aero_scale : float or dict
+        C_act = k · C_nom for every coefficient, or per axis
+        (``drag, side, lift, roll, pitch, yaw``; missing axes are 1).
+    origin : (lat0_rad, lon0_rad) or (lat0_rad, lon0_rad, h0_m)
+        Origin of the shared local frame; default :data:`DEFAULT_ORIGIN_RAD`.
+    cache_dir : Path, optional
+        Cache for the built model (see :func:`aircraft.jsbsim_model.build_perturbed_a4`).
+    aircraft : str
+        Only ``"A4"`` is supported.
+    """
+
+    supports_kinematic_disturbance = False
+
+    def __init__(self, n: int, dt_s: float = 1.0 / 120.0, aero_scale: float | dict = 1.5,
+                 origin: tuple[float, ...] = DEFAULT_ORIGIN_RAD, cache_dir: Path | str | None = None,
+                 aircraft: str = "A4"):
+        if str(aircraft).upper() not in SUPPORTED_AIRCRAFT:
+            raise ValueError(f"unknown JSBSim aircraft {aircraft!r}; supported: {list(SUPPORTED_AIRCRAFT)}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n = {n!r}; expected an integer number of aircraft >= 1")
+        self.n = int(n)
+        self.dt_s = check_dt(dt_s)
+        self.aero_scale = parse_aero_scale(aero_scale)
+        try:
+            self.frame = LocalFrame(*(float(v) for v in origin))
+        except TypeError:
+            raise ValueError(f"origin = {origin!r}; expected (lat0_rad, lon0_rad[, h0_m])") from None
+        self.aircraft = SUPPORTED_AIRCRAFT[0]
+        _silence_jsbsim()
+        self._model = built_model(cache_dir)
+        self._tick = 0
+        self._trimmed = False
+        self._fresh = False
+        self._X = np.full((self.n, N_STATE), np.nan)
+        self._psi_prev = np.zeros(self.n)
+        # raw JSBSim column -> SI shared-frame column, X = raw * gain + offset (after unwraps)
+        north, east = self.frame.north_m_per_rad, self.frame.east_m_per_rad
+        gain = np.ones(N_STATE)
+        offset = np.zeros(N_STATE)
+        gain[S.V] = gain[S.h] = FT_TO_M
+        gain[S.x], offset[S.x] = north, -self.frame.lat0_rad * north  # raw column: latitude
+        gain[S.y], offset[S.y] = east, -self.frame.lon0_rad * east  # raw column: longitude
+        self._state_gain, self._state_offset = gain, offset
+        self._wrap_ref = np.zeros((self.n, 2))
+        self._wrap_ref[:, 1] = self.frame.lon0_rad
+        self._build_instances()
+
+    # -- construction ---------------------------------------------------------------
+    def _build_instances(self) -> None:
+        """(Re)create the N FGFDMExec instances and cache their property nodes.
+
+        A fresh instance per reset makes every run reproducible bit for bit (JSBSim #329:
+        reset without re-trim drifts; ``load_model`` twice on one instance fails).
+        """
+        m = self._model
+        self._fdms = []
+        for i in range(self.n):
+            fdm = jsbsim.FGFDMExec(str(Path(jsbsim.get_default_root_dir())))
+            ok = fdm.load_model_with_paths(m.name, str(m.aircraft_dir), str(m.engine_dir),
+                                           str(m.systems_dir))
+            if not ok:
+                raise FDMError(f"JSBSim could not load {m.aircraft_dir / m.name}"
+                               f"{_recent_jsbsim_errors()}", aircraft=i + 1)
+            fdm.set_dt(self.dt_s)
+            for axis, k in self.aero_scale.items():
+                fdm[SCALE_PROPERTY[axis]] = k
+            self._fdms.append(fdm)
+        pm = [f.get_property_manager() for f in self._fdms]
+
+        def nodes(names):
+            out = []
+            for p in pm:
+                row = []
+                for name in names:
+                    node = p.get_node(name)
+                    if node is None:
+                        raise FDMError(f"JSBSim property {name!r} missing in {m.aircraft_dir}")
+                    row.append(node)
+                out.append(row)
+            return out
+
+        self._get_state = [[nd.get_double_value for nd in row] for row in nodes(_STATE_PROPS)]
+        self._flat_state_getters = [g for row in self._get_state for g in row]
+        self._get_accel = [[nd.get_double_value for nd in row] for row in nodes(_ACCEL_PROPS)]
+        self._get_surf = [[nd.get_double_value for nd in row] for row in nodes(_SURFACE_PROPS)]
+        self._get_thrust = [row[0].get_double_value for row in nodes((_THRUST_PROP,))]
+        self._set_cmd = [[nd.set_double_value for nd in row] for row in nodes(_CMD_PROPS)]
+        self._set_moment = [[nd.set_double_value for nd in row] for row in nodes(_MOMENT_PROPS)]
+        self._runs = [f.run for f in self._fdms]
+        self._fresh = True
+
+    # -- clock ------------------------------------------------------------------------
+    @property
+    def tick(self) -> int:
+        """Integer number of FDM steps since the last reset."""
+        return self._tick
+
+    @property
+    def time_s(self) -> float:
+        """Simulation time ``tick * dt_s`` (s)."""
+        return self._tick * self.dt_s
+
+    # -- reset / trim -----------------------------------------------------------------
+    def _condition(self, i: int, V, h, phi) -> str:
+        k = self.aero_scale
+        ks = f"{k['drag']:g}" if len(set(k.values())) == 1 else str(k)
+        return (f"V = {V[i]:g} m/s, h = {h[i]:g} m, bank = {phi[i]:g} rad "
+                f"({phi[i] * RAD_TO_DEG:.1f} deg), aero scale k = {ks}")
+
+    def reset(self, V_mps, h_m, psi_rad, x_m, y_m, phi_rad=None) -> np.ndarray:
+        """Air-start and trim every aircraft; return the trim controls.
+
+        Parameters
+        ----------
+        V_mps, h_m, psi_rad, x_m, y_m : float or (N,) array
+            True airspeed (m/s), altitude above sea level (m), heading (rad), position in
+            the shared frame (m, x north, y east).
+        phi_rad : float or (N,) array, optional
+            Bank angle (rad); nonzero → a steady coordinated turn (FGTrim TURN), else level
+            flight (FGTrim FULL).
+
+        Returns
+        -------
+        (N, 4) array
+            Trim [throttle, elevator, aileron, rudder] (1, rad, rad, rad).
+
+        Raises
+        ------
+        TrimError
+            FGTrim failed, or the trim lies past stall; names the aircraft and condition.
+        """
+        n = self.n
+        V = _fleet_vector(V_mps, n, "V_mps")
+        h = _fleet_vector(h_m, n, "h_m")
+        psi = _fleet_vector(psi_rad, n, "psi_rad")
+        x = _fleet_vector(x_m, n, "x_m")
+        y = _fleet_vector(y_m, n, "y_m")
+        phi = _fleet_vector(0.0 if phi_rad is None else phi_rad, n, "phi_rad")
+        for name, a, lo in (("V_mps", V, 0.0), ("h_m", h, 0.0)):
+            if np.any(a <= lo):
+                i = int(np.argmax(a <= lo))
+                raise ValueError(f"{name}: aircraft {i + 1} has {a[i]!r}; expected a value > {lo}")
+        if not self._fresh:
+            self._build_instances()
+        self._fresh = False
+        self._trimmed = False
+        lat, lon, _ = self.frame.to_geodetic(x, y, h)
+        controls = np.empty((n, N_CONTROL))
+        for i, fdm in enumerate(self._fdms):
+            try:
+                _air_start_and_trim(fdm, V[i], h[i], psi[i], phi[i], lat[i], lon[i])
+            except jsbsim.TrimFailureError:
+                raise TrimError(f"aircraft {i + 1}: JSBSim {self.aircraft} trim failed at "
+                                f"{self._condition(i, V, h, phi)}{_recent_jsbsim_errors()}; "
+                                "expected a speed, altitude and bank at which the aircraft "
+                                "can hold steady flight", aircraft=i + 1, t_s=0.0) from None
+            alpha = fdm["aero/alpha-rad"]
+            if abs(alpha) > ALPHA_STALL_RAD:
+                raise TrimError(f"aircraft {i + 1}: JSBSim {self.aircraft} trims at alpha = "
+                                f"{alpha:.3f} rad, past the stall limit {ALPHA_STALL_RAD:.3f} rad, "
+                                f"at {self._condition(i, V, h, phi)}", aircraft=i + 1, t_s=0.0)
+            controls[i, 0] = fdm["fcs/throttle-cmd-norm"]
+            controls[i, 1:] = [g() for g in self._get_surf[i]]
+            # Hand the trim over from the norm path (used by FGTrim) to the radian commands.
+            for name in _NORM_CMD_PROPS:
+                fdm[name] = 0.0
+            for setter, u in zip(self._set_cmd[i], controls[i]):
+                setter(float(u))
+        # One run() after trim before any throttle change (JSBSIM.md: else the first step
+        # jumps); the clock then starts at zero.
+        self._psi_prev = psi.copy()
+        for i, run in enumerate(self._runs):
+            if not run():
+                raise FDMError(f"aircraft {i + 1}: JSBSim run() failed right after trim", i + 1, 0.0)
+        self._tick = 0
+        self._trimmed = True
+        self._read_state()
+        self._check(0.0)
+        return controls
+
+    # -- stepping ---------------------------------------------------------------------
+    def step(self, controls: np.ndarray, n_steps: int = 1) -> None:
+        """Hold ``controls`` (N, 4) and advance every instance ``n_steps`` FDM steps.
+
+        Throttle is clipped to [0, 1]; surface commands (rad) are clipped by the model's
+        direct channels and rate limited by its actuators.
+
+        Raises
+        ------
+        FDMError
+            ``run()`` failed, or the state is NaN, below sea level or past stall; names the
+            aircraft (1-based) and the time.
+        """
+        if not self._trimmed:
+            raise FDMError("JSBSimFleet.step called before reset() (or after a failure)")
+        U = np.asarray(controls, dtype=float)
+        if U.shape != (self.n, N_CONTROL):
+            raise ValueError(f"controls must have shape ({self.n}, {N_CONTROL}), got {U.shape}")
+        if not math.isfinite(U.sum()):  # one reduction: NaN/inf anywhere makes the sum non-finite
+            i, j = np.argwhere(~np.isfinite(U))[0]
+            raise ValueError(f"controls: aircraft {i + 1} column {j} is {U[i, j]!r}; expected finite")
+        if n_steps.__class__ is not int:
+            if isinstance(n_steps, bool) or int(n_steps) != n_steps:
+                raise ValueError(f"n_steps = {n_steps!r}; expected an integer >= 1")
+            n_steps = int(n_steps)
+        if n_steps < 1:
+            raise ValueError(f"n_steps = {n_steps!r}; expected an integer >= 1")
+        # Plain Python floats for the pybind setters (cheaper than numpy scalars).
+        for (s_thr, s_el, s_ail, s_rud), (thr, el, ail, rud) in zip(self._set_cmd, U.tolist()):
+            s_thr(0.0 if thr < 0.0 else (1.0 if thr > 1.0 else thr))  # throttle in [0, 1]
+            s_el(el)
+            s_ail(ail)
+            s_rud(rud)
+        runs = self._runs
+        for k in range(n_steps):
+            for i, run in enumerate(runs):
+                if not run():
+                    self._tick += k
+                    self._trimmed = False
+                    raise FDMError(f"aircraft {i + 1}: JSBSim run() returned False at "
+                                   f"t = {self.time_s:.3f} s{_recent_jsbsim_errors()}",
+                                   aircraft=i + 1, t_s=self.time_s)
+        self._tick += n_steps
+        self._read_state()
+        self._check(self.time_s)
+
+    def _read_state(self) -> None:
+        """Read the 12 cached nodes of every instance and convert the fleet at once.
+
+        All conversions are affine per column (ft → m, geodetic → shared frame, see
+        :class:`~aircraft.geodesy.LocalFrame`) except two angle unwraps: psi ([0, 2π) in
+        JSBSim) is made continuous about the previous read, longitude is wrapped about lon0.
+        """
+        raw = np.array([g() for g in self._flat_state_getters]).reshape(self.n, N_STATE)
+        ref = self._wrap_ref
+        ref[:, 0] = self._psi_prev
+        d = raw[:, _WRAP_COLS] - ref
+        d -= _TWO_PI * np.rint(d * (1.0 / _TWO_PI))
+        raw[:, _WRAP_COLS] = ref + d
+        X = raw * self._state_gain + self._state_offset
+        self._psi_prev = X[:, S.psi].copy()
+        self._X = X
+
+    def _check(self, t_s: float) -> None:
+        X = self._X
+        # Fast path: three reductions; NaN anywhere makes the sum non-finite.
+        if (math.isfinite(X.sum()) and X[:, S.h].min() >= 0.0
+                and np.abs(X[:, S.alpha]).max() <= ALPHA_STALL_RAD):
+            return
+        bad = ~np.isfinite(X).all(axis=1)
+        low = X[:, S.h] < 0.0
+        stall = np.abs(X[:, S.alpha]) > ALPHA_STALL_RAD
+        self._trimmed = False
+        i = int(np.argmax(bad | low | stall))
+        if bad[i]:
+            why = "state is NaN/infinite"
+        elif low[i]:
+            why = f"altitude {X[i, S.h]:.1f} m is below sea level (crash)"
+        else:
+            why = (f"angle of attack {X[i, S.alpha]:.3f} rad is past the stall limit "
+                   f"±{ALPHA_STALL_RAD:.3f} rad ({ALPHA_STALL_RAD * RAD_TO_DEG:.0f} deg)")
+        raise FDMError(f"aircraft {i + 1}: {why} at t = {t_s:.3f} s", aircraft=i + 1, t_s=t_s)
+
+    # -- reads --------------------------------------------------------------------------
+    def state(self) -> np.ndarray:
+        """Fleet state (N, 12), SI and radians in the shared local frame (a fresh array).
+
+        Columns: V true airspeed, alpha, beta, p, q, r, phi, theta, psi (continuous, not
+        wrapped), x north, y east, h above sea level.
+        """
+        return self._X.copy()
+
+    def angular_accel_rps2(self) -> np.ndarray:
+        """Body angular accelerations [p_dot, q_dot, r_dot] of the last step, (N, 3) rad/s²."""
+        return np.array([[g() for g in row] for row in self._get_accel])
+
+    def thrust_n(self) -> np.ndarray:
+        """Engine thrust along body x, (N,) N."""
+        return np.array([g() for g in self._get_thrust]) * LBF_TO_N
+
+    def surfaces_rad(self) -> np.ndarray:
+        """Surface positions after the actuators [elevator, left aileron, rudder], (N, 3) rad."""
+        return np.array([[g() for g in row] for row in self._get_surf])
+
+    def inertia_kgm2(self) -> np.ndarray:
+        """Current body-axis inertia tensors (N, 3, 3), kg m² (products of inertia negated)."""
+        out = np.empty((self.n, 3, 3))
+        for i, f in enumerate(self._fdms):
+            ixx, iyy, izz = (f[f"inertia/i{a}{a}-slugs_ft2"] for a in "xyz")
+            ixy, ixz, iyz = (f[f"inertia/i{a}-slugs_ft2"] for a in ("xy", "xz", "yz"))
+            out[i] = [[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]]
+        return out * SLUGFT2_TO_KGM2
+
+    def mass_kg(self) -> np.ndarray:
+        """Current mass of each aircraft (fuel burns), (N,) kg."""
+        return np.array([f["inertia/mass-slugs"] for f in self._fdms]) * SLUG_TO_KG
+
+    def evaluate_frozen(self, X: np.ndarray, surfaces_rad: np.ndarray, n_eval: int = 3) -> None:
+        """Place every aircraft at state ``X`` (N, 12) with surface commands (N, 3) rad and
+        evaluate the model with integration suspended (the state does not move).
+
+        Afterwards :meth:`aero_coefficients`, :meth:`aero_loads` and
+        :meth:`angular_accel_rps2` refer to that frozen state. The engine is off and the
+        gear is (almost) up; ``n_eval`` evaluations let lagged terms (``aero/cl-squared``)
+        settle. The fleet must be :meth:`reset` before it is stepped again.
+        """
+        X = np.asarray(X, dtype=float)
+        Us = np.asarray(surfaces_rad, dtype=float)
+        if X.shape != (self.n, N_STATE) or Us.shape != (self.n, 3):
+            raise ValueError(f"X and surfaces_rad must have shapes ({self.n}, {N_STATE}) and "
+                             f"({self.n}, 3), got {X.shape} and {Us.shape}")
+        if not self._fresh:
+            self._build_instances()
+        self._fresh = False
+        self._trimmed = False
+        lat, lon, _ = self.frame.to_geodetic(X[:, S.x], X[:, S.y], X[:, S.h])
+        for i, fdm in enumerate(self._fdms):
+            ic = {"ic/vt-fps": X[i, S.V] * M_TO_FT, "ic/alpha-rad": X[i, S.alpha],
+                  "ic/beta-rad": X[i, S.beta], "ic/p-rad_sec": X[i, S.p],
+                  "ic/q-rad_sec": X[i, S.q], "ic/r-rad_sec": X[i, S.r],
+                  "ic/phi-rad": X[i, S.phi], "ic/theta-rad": X[i, S.theta],
+                  "ic/psi-true-rad": X[i, S.psi], "ic/lat-geod-rad": lat[i],
+                  "ic/long-gc-rad": lon[i], "ic/h-sl-ft": X[i, S.h] * M_TO_FT,
+                  "gear/gear-cmd-norm": 0.0}
+            for name, v in ic.items():
+                fdm[name] = float(v)
+            for setter, u in zip(self._set_cmd[i][1:], Us[i]):
+                setter(float(u))
+            fdm.run_ic()
+            fdm.suspend_integration()
+            for _ in range(n_eval):
+                fdm.run()
+        self._psi_prev = X[:, S.psi].copy()
+        self._read_state()
+
+    def aero_coefficients(self) -> dict[str, np.ndarray]:
+        """Value of every aerodynamic function (``aero/coefficient/*``) per aircraft:
+        {name: (N,)} in N (drag, side, lift axes) or N·m (roll, pitch, yaw axes)."""
+        axes = aero_function_axes(self._model.aircraft_dir / self._model.name /
+                                  f"{self._model.name}.xml")
+        out = {}
+        for name, axis in axes.items():
+            unit = LBF_TO_N if axis in ("drag", "side", "lift") else LBFFT_TO_NM
+            out[name] = np.array([f[name] for f in self._fdms]) * unit
+        return out
+
+    def aero_loads(self) -> np.ndarray:
+        """Total aerodynamic loads (N, 6): wind-axis forces [fwx, fwy, fwz] (N) and body
+        moments about the CG [l, m, n] (N·m), as JSBSim reports them."""
+        f_names = ("forces/fwx-aero-lbs", "forces/fwy-aero-lbs", "forces/fwz-aero-lbs")
+        m_names = ("moments/l-aero-lbsft", "moments/m-aero-lbsft", "moments/n-aero-lbsft")
+        F = np.array([[f[p] for p in f_names] for f in self._fdms]) * LBF_TO_N
+        M = np.array([[f[p] for p in m_names] for f in self._fdms]) * LBFFT_TO_NM
+        return np.hstack([F, M])
+
+    def exec_instance(self, i: int):
+        """The ``jsbsim.FGFDMExec`` of aircraft ``i`` (0-based), e.g. for
+        ``jsbsim.FGLinearization``; its units are JSBSim's own (ft, lbf, deg)."""
+        return self._fdms[i]
+
+    # -- disturbances -------------------------------------------------------------------
+    def set_disturbance_moment(self, moment_nm: np.ndarray) -> None:
+        """Apply an external body-axis moment [L, M, N] (N, 3) N·m until changed."""
+        M = np.asarray(moment_nm, dtype=float)
+        if M.shape != (self.n, 3):
+            raise ValueError(f"moment_nm must have shape ({self.n}, 3), got {M.shape}")
+        if not np.all(np.isfinite(M)):
+            raise ValueError("moment_nm contains NaN or infinite values; expected finite N·m")
+        for setters, m in zip(self._set_moment, (M / LBFFT_TO_NM).tolist()):
+            for setter, v in zip(setters, m):
+                setter(v)
+
+    def set_kinematic_disturbance(self, w1_rps: np.ndarray) -> None:
+        """Not available on JSBSim: see ``supports_kinematic_disturbance``."""
+        raise NotImplementedError(
+            "JSBSimFleet cannot add w1 to the Euler-angle rates: JSBSim integrates its own "
+            "attitude quaternion from the body rates, so there is no kinematic equation to "
+            "perturb; apply the disturbance as a moment (set_disturbance_moment) instead")

@@ -1,0 +1,335 @@
+"""Build the perturbed copy of JSBSim's A4 (Skyhawk) into a cache folder.
+
+The copy differs from the stock ``aircraft/A4/A4.xml`` of the jsbsim wheel in four ways
+(issue 3, item 2; measured facts in ``shared/notes/JSBSIM.md``):
+
+(a) every ``<function>`` directly under ``<aerodynamics><axis>`` is multiplied by a runtime
+    property ``aero/scale/<axis>`` (default 1), so C_act = k · C_nom holds per axis; the
+    induced-drag term, which reads ``aero/cl-squared`` computed from the already scaled
+    lift, is divided by ``(aero/scale/lift)²`` so it too is exactly k_drag × nominal;
+(b) the stock Pitch, Roll and Yaw channels are replaced by direct channels: the surface
+    angle is ``fcs/<surface>-cmd-rad`` plus the (kept, so that FGTrim works) scaled norm
+    path, clipped to the travel limits, through a rate-limited ``<actuator>``;
+(c) an ``<external_reactions>`` block with one body-frame ``<moment>`` per axis, so a
+    disturbance moment can be applied (``external_reactions/<name>/magnitude-lbsft``);
+(d) any ``<output>`` element is removed, so nothing is written into the working directory.
+
+The folder is keyed by a hash of the source XML, the jsbsim version, this builder's version
+and the surface limits, and is reused while they are unchanged.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+from aircraft.params import SurfaceLimits, available_aircraft, load_aircraft
+
+# Bump whenever the transformation below changes: it invalidates every cached copy.
+BUILDER_VERSION = "3"
+MODEL_NAME = "A4"
+
+# Aerodynamic axes of the A4 and the property that scales each (lower-case axis name).
+AERO_AXES: tuple[str, ...] = ("DRAG", "SIDE", "LIFT", "ROLL", "PITCH", "YAW")
+SCALE_PROPERTY = {axis.lower(): f"aero/scale/{axis.lower()}" for axis in AERO_AXES}
+INDUCED_DRAG_FUNCTION = "aero/coefficient/CDi"  # reads aero/cl-squared (scaled lift)
+
+# Direct-channel command properties (radians) and the surface positions they drive.
+CMD_PROPERTY = {
+    "elevator": "fcs/elevator-cmd-rad",
+    "aileron": "fcs/aileron-cmd-rad",
+    "rudder": "fcs/rudder-cmd-rad",
+}
+POS_PROPERTY = {
+    "elevator": "fcs/elevator-pos-rad",
+    "aileron": "fcs/left-aileron-pos-rad",  # the A4's aero reads the left aileron
+    "rudder": "fcs/rudder-pos-rad",
+}
+RIGHT_AILERON_POS_PROPERTY = "fcs/right-aileron-pos-rad"
+
+# One external body-frame moment per axis: name -> unit direction (roll L, pitch M, yaw N).
+DISTURBANCE_MOMENTS: dict[str, tuple[float, float, float]] = {
+    "disturbance-roll": (1.0, 0.0, 0.0),
+    "disturbance-pitch": (0.0, 1.0, 0.0),
+    "disturbance-yaw": (0.0, 0.0, 1.0),
+}
+
+
+def disturbance_property(name: str) -> str:
+    """Property holding the magnitude (lbf·ft) of the external moment ``name``."""
+    return f"external_reactions/{name}/magnitude-lbsft"
+
+
+@dataclass(frozen=True)
+class BuiltModel:
+    """Where a built copy lives: pass these to ``FGFDMExec.load_model_with_paths``."""
+
+    aircraft_dir: Path  # folder holding ``A4/A4.xml``
+    engine_dir: Path
+    systems_dir: Path
+    name: str = MODEL_NAME
+
+
+def default_cache_dir() -> Path:
+    """``$ASSEMBLY_CACHE_DIR/jsbsim`` if set, else ``~/.cache/assembly-sim/jsbsim``."""
+    env = os.environ.get("ASSEMBLY_CACHE_DIR")
+    if env:
+        return Path(env) / "jsbsim"
+    return Path.home() / ".cache" / "assembly-sim" / "jsbsim"
+
+
+def surface_limits() -> SurfaceLimits:
+    """The A4's surface travel and rate limits, from ``data/aircraft/a4.toml`` if present.
+
+    Falls back to :class:`aircraft.params.SurfaceLimits` defaults (elevator −0.35…+0.30 rad,
+    aileron and rudder ±0.35 rad, 1.0472 rad/s), the same numbers the analytic model uses.
+    """
+    if "a4" in available_aircraft():
+        return load_aircraft("a4").limits
+    return SurfaceLimits()
+
+
+def _jsbsim_root() -> Path:
+    import jsbsim  # local import: only this module and jsbsim_fdm touch jsbsim
+
+    return Path(jsbsim.get_default_root_dir())
+
+
+def _jsbsim_version() -> str:
+    import jsbsim
+
+    return str(jsbsim.__version__)
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+# ---------------------------------------------------------------------------------------
+# XML transformation
+# ---------------------------------------------------------------------------------------
+
+def _sub(parent: ET.Element, tag: str, text: str | None = None, **attrib: str) -> ET.Element:
+    el = ET.SubElement(parent, tag, attrib)
+    if text is not None:
+        el.text = text
+    return el
+
+
+def _scale_aerodynamics(root: ET.Element, src: Path) -> None:
+    """(a): wrap each axis function's body in ``<product>`` with ``aero/scale/<axis>``."""
+    aero = root.find("aerodynamics")
+    if aero is None:
+        raise ValueError(f"{src}: no <aerodynamics> element; cannot build the scaled copy")
+    # Declare the scale properties first so every function can read them (default 1).
+    for i, axis in enumerate(AERO_AXES):
+        decl = ET.Element("property", {"value": "1"})
+        decl.text = SCALE_PROPERTY[axis.lower()]
+        aero.insert(i, decl)
+    seen = set()
+    for axis_el in aero.findall("axis"):
+        axis = axis_el.get("name", "").upper()
+        if axis not in AERO_AXES:
+            raise ValueError(f"{src}: aerodynamic axis {axis!r}; expected one of {AERO_AXES}")
+        seen.add(axis)
+        for fn in axis_el.findall("function"):
+            body = [c for c in fn if c.tag != "description"]
+            if len(body) != 1:
+                raise ValueError(f"{src}: function {fn.get('name')!r} has {len(body)} operation "
+                                 "elements; expected exactly one")
+            (op,) = body
+            fn.remove(op)
+            wrap = _sub(fn, "product")
+            _sub(wrap, "property", SCALE_PROPERTY[axis.lower()])
+            if fn.get("name") == INDUCED_DRAG_FUNCTION:
+                # cl-squared is built from the scaled lift (k_lift² × nominal): divide it out
+                # so the induced drag is exactly k_drag × its nominal value (JSBSIM.md pitfall).
+                q = _sub(wrap, "quotient")
+                q.append(op)
+                den = _sub(q, "product")
+                _sub(den, "property", SCALE_PROPERTY["lift"])
+                _sub(den, "property", SCALE_PROPERTY["lift"])
+            else:
+                wrap.append(op)
+    if seen != set(AERO_AXES):
+        raise ValueError(f"{src}: aerodynamic axes {sorted(seen)}; expected {sorted(AERO_AXES)}")
+
+
+def _direct_channel(fcs: ET.Element, name: str, norm_inputs: tuple[str, ...], cmd: str,
+                    lo: float, hi: float, rate_rps: float, outputs: tuple[str, ...]) -> None:
+    """Norm path (kept for FGTrim) + radian command, clipped, rate-limited actuator."""
+    key = name.lower()
+    ch = _sub(fcs, "channel", name=name)
+    s = _sub(ch, "summer", name=f"{name} Norm Sum")
+    for inp in norm_inputs:
+        _sub(s, "input", inp)
+    clip = _sub(s, "clipto")
+    _sub(clip, "min", "-1")
+    _sub(clip, "max", "1")
+    sc = _sub(ch, "aerosurface_scale", name=f"{name} Norm To Rad")
+    _sub(sc, "input", f"fcs/{key}-norm-sum")
+    rng = _sub(sc, "range")
+    _sub(rng, "min", _fmt(lo))
+    _sub(rng, "max", _fmt(hi))
+    tot = _sub(ch, "summer", name=f"{name} Rad Sum")
+    _sub(tot, "input", f"fcs/{key}-norm-to-rad")
+    _sub(tot, "input", cmd)
+    clip = _sub(tot, "clipto")
+    _sub(clip, "min", _fmt(lo))
+    _sub(clip, "max", _fmt(hi))
+    act = _sub(ch, "actuator", name=f"{name} Actuator")
+    _sub(act, "input", f"fcs/{key}-rad-sum")
+    _sub(act, "rate_limit", _fmt(rate_rps))
+    for out in outputs:
+        _sub(act, "output", out)
+
+
+def _direct_fcs(root: ET.Element, src: Path, limits: SurfaceLimits) -> None:
+    """(b): replace the Pitch/Roll/Yaw channels by direct radian channels."""
+    fcs = root.find("flight_control")
+    if fcs is None:
+        raise ValueError(f"{src}: no <flight_control> element")
+    names = {ch.get("name") for ch in fcs.findall("channel")}
+    missing = {"Pitch", "Roll", "Yaw"} - names
+    if missing:
+        raise ValueError(f"{src}: FCS channels {sorted(missing)} not found; expected the stock A4 FCS")
+    for ch in list(fcs.findall("channel")):
+        if ch.get("name") in ("Pitch", "Roll", "Yaw"):
+            fcs.remove(ch)
+    for i, cmd in enumerate(CMD_PROPERTY.values()):
+        decl = ET.Element("property", {"value": "0"})
+        decl.text = cmd
+        fcs.insert(i, decl)
+    rate = limits.surface_rate_rps
+    _direct_channel(fcs, "Pitch", ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm"),
+                    CMD_PROPERTY["elevator"], limits.elevator_min_rad, limits.elevator_max_rad,
+                    rate, (POS_PROPERTY["elevator"],))
+    _direct_channel(fcs, "Roll", ("fcs/aileron-cmd-norm", "fcs/roll-trim-cmd-norm"),
+                    CMD_PROPERTY["aileron"], -limits.aileron_max_rad, limits.aileron_max_rad,
+                    rate, (POS_PROPERTY["aileron"], RIGHT_AILERON_POS_PROPERTY))
+    # The stock yaw damper is dropped: the inner loop commands the rudder directly.
+    _direct_channel(fcs, "Yaw", ("fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm"),
+                    CMD_PROPERTY["rudder"], -limits.rudder_max_rad, limits.rudder_max_rad,
+                    rate, (POS_PROPERTY["rudder"],))
+
+
+def _external_moments(root: ET.Element) -> None:
+    """(c): one body-frame moment per axis, magnitude set at run time (lbf·ft)."""
+    ext = root.find("external_reactions")
+    if ext is None:
+        ext = _sub(root, "external_reactions")
+    for name, (x, y, z) in DISTURBANCE_MOMENTS.items():
+        m = _sub(ext, "moment", name=name, frame="BODY")
+        d = _sub(m, "direction")
+        _sub(d, "x", _fmt(x))
+        _sub(d, "y", _fmt(y))
+        _sub(d, "z", _fmt(z))
+
+
+def _remove_outputs(root: ET.Element) -> None:
+    """(d): drop the top-level ``<output>`` directives (some aircraft write CSV files into
+    the working directory); component ``<output>`` tags inside the FCS are untouched."""
+    for out in list(root.findall("output")):
+        root.remove(out)
+
+
+def transform_a4_xml(xml_text: str, src: Path, limits: SurfaceLimits) -> str:
+    """Return the perturbed A4 XML for the stock ``xml_text`` (read from ``src``)."""
+    try:
+        root = ET.fromstring(xml_text)
+    except ET.ParseError as exc:
+        raise ValueError(f"{src}: not valid XML ({exc})") from exc
+    _scale_aerodynamics(root, src)
+    _direct_fcs(root, src, limits)
+    _external_moments(root)
+    _remove_outputs(root)
+    ET.indent(root, space=" ")
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+# ---------------------------------------------------------------------------------------
+# Cache
+# ---------------------------------------------------------------------------------------
+
+def _cache_key(xml_bytes: bytes, limits: SurfaceLimits) -> str:
+    h = hashlib.sha256()
+    for part in (xml_bytes, _jsbsim_version().encode(), BUILDER_VERSION.encode(),
+                 repr(limits).encode()):
+        h.update(part)
+        h.update(b"\0")
+    return h.hexdigest()[:16]
+
+
+def build_perturbed_a4(cache_dir: Path | str | None = None) -> Path:
+    """Build (once) the perturbed A4 and return the aircraft folder that holds ``A4/A4.xml``.
+
+    Parameters
+    ----------
+    cache_dir : Path, optional
+        Cache root; default :func:`default_cache_dir`. The copy goes to
+        ``cache_dir/A4-<hash>/aircraft/A4/``, built in a temporary folder and renamed into
+        place, so a half-built copy is never used.
+
+    Returns
+    -------
+    Path
+        The ``aircraft`` folder to pass to ``load_model_with_paths``.
+
+    Raises
+    ------
+    ValueError
+        The cache folder cannot be created, read or written (the message names the path).
+    """
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    src = _jsbsim_root() / "aircraft" / MODEL_NAME / f"{MODEL_NAME}.xml"
+    xml_bytes = src.read_bytes()
+    limits = surface_limits()
+    final = cache / f"{MODEL_NAME}-{_cache_key(xml_bytes, limits)}"
+    target_xml = final / "aircraft" / MODEL_NAME / f"{MODEL_NAME}.xml"
+    try:
+        if target_xml.is_file():
+            with target_xml.open("rb") as fh:  # prove it is readable now, not at load time
+                fh.read(1)
+            return final / "aircraft"
+        cache.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=cache))
+    except OSError as exc:
+        raise ValueError(f"JSBSim model cache folder {str(cache)!r} is not usable "
+                         f"({exc.strerror or exc}); expected a readable, writable directory "
+                         "(set ASSEMBLY_CACHE_DIR or pass cache_dir)") from exc
+    try:
+        text = transform_a4_xml(xml_bytes.decode("utf-8"), src, limits)
+        # Copy the whole stock folder (other files it may reference), then overwrite the XML.
+        shutil.copytree(src.parent, tmp / "aircraft" / MODEL_NAME)
+        (tmp / "aircraft" / MODEL_NAME / f"{MODEL_NAME}.xml").write_text(text, encoding="utf-8")
+        try:
+            os.rename(tmp, final)
+        except OSError:
+            if not target_xml.is_file():  # not a concurrent build that won the race
+                raise
+    except OSError as exc:
+        raise ValueError(f"JSBSim model cache folder {str(cache)!r} is not writable "
+                         f"({exc.strerror or exc})") from exc
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return final / "aircraft"
+
+
+def aero_function_axes(xml_path: Path | str) -> dict[str, str]:
+    """Map each aerodynamic function name of an aircraft file to its axis (lower case)."""
+    root = ET.parse(xml_path).getroot()
+    return {fn.get("name"): axis.get("name", "").lower()
+            for axis in root.iterfind("aerodynamics/axis") for fn in axis.findall("function")}
+
+
+def built_model(cache_dir: Path | str | None = None) -> BuiltModel:
+    """Build (or reuse) the perturbed A4 and return the three load paths."""
+    aircraft_dir = build_perturbed_a4(cache_dir)
+    root = _jsbsim_root()
+    return BuiltModel(aircraft_dir=aircraft_dir, engine_dir=root / "engine",
+                      systems_dir=root / "systems")
