@@ -1,0 +1,219 @@
+"""The analytic fleet backend: eq. (1) for N aircraft, fixed-step RK4 (``FleetFDM``).
+
+Per step: actuators first (surfaces rate limited toward the clipped command; thrust a
+first-order spool lag toward the steady map thrust at the commanded throttle), then one
+RK4 step of eq. (1) with the actuator outputs and the disturbances held over the step.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+from aircraft.analytic_trim import trim
+from aircraft.dynamics import derivatives
+from aircraft.engine import thrust_n as engine_thrust_n
+from aircraft.fdm import FDMError, TrimError
+from aircraft.params import AircraftParams, load_aircraft
+from aircraft.aero import aero_scale_vector
+from aircraft.state import N_CONTROL, STATE_NAMES, S, check_dt, check_fleet_state
+
+INTEGRATORS = ("rk4",)
+
+
+def _fleet_vector(v, n: int, name: str) -> np.ndarray:
+    a = np.broadcast_to(np.asarray(v, dtype=float).reshape(-1) if np.ndim(v) else np.asarray(v, float), (n,))
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"{name}: aircraft {i + 1} has {a[i]!r}; expected a finite number")
+    return np.array(a, dtype=float)
+
+
+def _fleet_matrix(v, n: int, cols: int, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 1 and a.size == cols:
+        a = np.broadcast_to(a, (n, cols))
+    if a.shape != (n, cols):
+        raise ValueError(f"{name} must have shape ({n}, {cols}), got {a.shape}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise ValueError(f"{name}: aircraft {i + 1} column {j} is {a[i, j]!r}; expected a finite number")
+    return np.array(a, dtype=float)
+
+
+class AnalyticFleet:
+    """N analytic A4s on one clock (implements :class:`aircraft.fdm.FleetFDM`).
+
+    Parameters
+    ----------
+    n : int, number of aircraft
+    dt_s : float, integration step (s)
+    aero_scale : C_act = k C_nom (one k or a dict by axis), the paper's 1.5 by default
+    params : AircraftParams or None (then ``load_aircraft(aircraft)``)
+    integrator : "rk4" (fixed step)
+    """
+
+    supports_kinematic_disturbance = True
+
+    def __init__(self, n: int, dt_s: float, aero_scale: float | Mapping[str, float] = 1.5,
+                 params: AircraftParams | None = None, aircraft: str = "a4",
+                 integrator: str = "rk4"):
+        if int(n) != n or n < 1:
+            raise ValueError(f"n = {n!r}; expected a positive number of aircraft")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator = {integrator!r}; expected one of {INTEGRATORS}")
+        self.n = int(n)
+        self.dt_s = check_dt(dt_s)
+        aero_scale_vector(aero_scale)  # validate now
+        self.aero_scale = aero_scale
+        self.params = load_aircraft(aircraft) if params is None else params
+        lim = self.params.limits
+        self._lo, self._hi = lim.lower_rad, lim.upper_rad
+        self._rate_step = lim.surface_rate_rps * self.dt_s
+        self._spool_gain = 1.0 - np.exp(-self.dt_s / self.params.engine.spool_tau_s)
+        self._X = np.zeros((self.n, 12))
+        self._X[:, S.V] = 150.0
+        self._X[:, S.h] = 3000.0
+        self._thrust = np.zeros(self.n)
+        self._surf = np.zeros((self.n, 3))
+        self._w1 = np.zeros((self.n, 3))
+        self._mdist = np.zeros((self.n, 3))
+        self._tick = 0
+        self._pqr_dot = np.zeros((self.n, 3))
+
+    # -- clock -------------------------------------------------------------------------
+    @property
+    def tick(self) -> int:
+        return self._tick
+
+    @property
+    def time_s(self) -> float:
+        return self._tick * self.dt_s
+
+    # -- set-up ------------------------------------------------------------------------
+    def reset(self, V_mps, h_m, psi_rad, x_m, y_m, phi_rad=None) -> np.ndarray:
+        """Trim every aircraft (analytic trim, this fleet's aero scale) and place it.
+
+        Returns the trim controls (N, 4). Raises TrimError naming the aircraft.
+        """
+        n = self.n
+        V = _fleet_vector(V_mps, n, "V_mps")
+        h = _fleet_vector(h_m, n, "h_m")
+        psi = _fleet_vector(psi_rad, n, "psi_rad")
+        x = _fleet_vector(x_m, n, "x_m")
+        y = _fleet_vector(y_m, n, "y_m")
+        phi = np.zeros(n) if phi_rad is None else _fleet_vector(phi_rad, n, "phi_rad")
+        U = np.zeros((n, N_CONTROL))
+        X = np.zeros((n, 12))
+        T = np.zeros(n)
+        cache: dict[tuple[float, float, float], object] = {}
+        for i in range(n):  # not a hot path; identical conditions are trimmed once
+            key = (V[i], h[i], phi[i])
+            try:
+                tp = cache.get(key) or trim(self.params, V[i], h[i], self.aero_scale, bank_rad=phi[i])
+            except TrimError as exc:
+                raise TrimError(f"aircraft {i + 1}: {exc}", aircraft=i + 1, t_s=0.0) from exc
+            cache[key] = tp
+            X[i] = tp.state(psi[i], x[i], y[i])
+            U[i] = tp.controls()
+            T[i] = tp.thrust_n
+        self._X, self._thrust, self._surf = X, T, U[:, 1:].copy()
+        self._w1 = np.zeros((n, 3))
+        self._mdist = np.zeros((n, 3))
+        self._tick = 0
+        self._pqr_dot = self._rates_dot(X)
+        return U
+
+    def set_state(self, X: np.ndarray, thrust_n: np.ndarray | None = None,
+                  surfaces_rad: np.ndarray | None = None) -> None:
+        """Overwrite the fleet state (N, 12) (and optionally thrust (N,), surfaces (N, 3))."""
+        X = check_fleet_state(X)
+        if X.shape[0] != self.n:
+            raise ValueError(f"state has {X.shape[0]} aircraft; this fleet has {self.n}")
+        self._X = X.copy()
+        if thrust_n is not None:
+            self._thrust = _fleet_vector(thrust_n, self.n, "thrust_n")
+        if surfaces_rad is not None:
+            self._surf = np.clip(_fleet_matrix(surfaces_rad, self.n, 3, "surfaces_rad"), self._lo, self._hi)
+        self._pqr_dot = self._rates_dot(self._X)
+
+    def set_kinematic_disturbance(self, w1_rps: np.ndarray) -> None:
+        self._w1 = _fleet_matrix(w1_rps, self.n, 3, "w1_rps")
+
+    def set_disturbance_moment(self, moment_nm: np.ndarray) -> None:
+        self._mdist = _fleet_matrix(moment_nm, self.n, 3, "moment_nm")
+
+    # -- stepping ----------------------------------------------------------------------
+    def _f(self, t, X):
+        return derivatives(t, X, self._thrust, self._surf, self.params, self.aero_scale,
+                           self._w1, self._mdist)
+
+    def _rates_dot(self, X):
+        return self._f(self.time_s, X)[:, S.p:S.r + 1]
+
+    def step(self, controls: np.ndarray, n_steps: int = 1) -> None:
+        """Hold ``controls`` (N, 4) and advance ``n_steps`` steps of ``dt_s``."""
+        U = _fleet_matrix(controls, self.n, N_CONTROL, "controls")
+        e = self.params.engine
+        thr = np.clip(U[:, 0], e.throttle_min, e.throttle_max)
+        cmd = np.clip(U[:, 1:], self._lo, self._hi)
+        dt = self.dt_s
+        for _ in range(int(n_steps)):
+            X = self._X
+            # Actuators: rate limit toward the clipped command, then the travel limits.
+            self._surf = np.clip(self._surf + np.clip(cmd - self._surf, -self._rate_step, self._rate_step),
+                                 self._lo, self._hi)
+            T_ss = engine_thrust_n(thr, X[:, S.V], X[:, S.h], self.params)
+            self._thrust = self._thrust + self._spool_gain * (T_ss - self._thrust)  # exact first-order lag
+            t = self.time_s
+            k1 = self._f(t, X)
+            k2 = self._f(t + 0.5 * dt, X + 0.5 * dt * k1)
+            k3 = self._f(t + 0.5 * dt, X + 0.5 * dt * k2)
+            k4 = self._f(t + dt, X + dt * k3)
+            Xn = X + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            self._tick += 1
+            self._check(Xn)
+            self._X = Xn
+        self._pqr_dot = self._rates_dot(self._X)
+
+    def _check(self, X):
+        t = self.time_s
+        bad = ~np.all(np.isfinite(X), axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise FDMError(f"aircraft {i + 1}: non-finite state at t = {t:.3f} s", aircraft=i + 1, t_s=t)
+        low = X[:, S.h] < 0.0
+        if low.any():
+            i = int(np.argmax(low))
+            raise FDMError(f"aircraft {i + 1}: ground strike (h = {X[i, S.h]:.1f} m) at t = {t:.3f} s",
+                           aircraft=i + 1, t_s=t)
+        amax = self.params.aero.alpha_max_rad
+        st = np.abs(X[:, S.alpha]) > amax
+        if st.any():
+            i = int(np.argmax(st))
+            raise FDMError(f"aircraft {i + 1}: alpha {np.degrees(X[i, S.alpha]):.1f} deg beyond the "
+                           f"model's limit {np.degrees(amax):.1f} deg (stall) at t = {t:.3f} s",
+                           aircraft=i + 1, t_s=t)
+        if np.any(X[:, S.V] <= 1.0):
+            i = int(np.argmax(X[:, S.V] <= 1.0))
+            raise FDMError(f"aircraft {i + 1}: airspeed {X[i, S.V]:.2f} m/s at t = {t:.3f} s",
+                           aircraft=i + 1, t_s=t)
+
+    # -- outputs -----------------------------------------------------------------------
+    def state(self) -> np.ndarray:
+        return self._X.copy()
+
+    def angular_accel_rps2(self) -> np.ndarray:
+        """[ṗ, q̇, ṙ] (N, 3) of eq. (1) at the end of the last step (with its inputs)."""
+        return self._pqr_dot.copy()
+
+    def thrust_n(self) -> np.ndarray:
+        return self._thrust.copy()
+
+    def surfaces_rad(self) -> np.ndarray:
+        return self._surf.copy()
+
+
+__all__ = ["AnalyticFleet", "STATE_NAMES"]

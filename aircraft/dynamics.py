@@ -1,0 +1,200 @@
+"""The paper's eq. (1): wind-axis 6-DoF equations of motion (NOTES.md reconstruction).
+
+Pure, vectorised functions of (N, ...) arrays. State X columns follow ``aircraft.state.S``.
+Stevens & Lewis body-rate equations with c1..c9 (``AircraftParams.c``), engine angular
+momentum h_E = 0, thrust along body x through ``engine.thrust_offset_m``, gravity resolved
+in wind axes, flat Earth (x north, y east, h up).
+
+Cmα̇: the α̇ in the pitching moment is the model's own α̇ (from the α equation), computed in
+closed form because the lift does not depend on α̇ (CL_α̇ = 0 for the A4). α̇ is affine
+in the elevator (through the lift), so :func:`rate_model` stays exact.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+from aircraft.aero import aero_scale_vector, flight_condition, forces_moments, wind_axes_in_body
+from aircraft.atmosphere import G0_MPS2
+from aircraft.params import AircraftParams
+from aircraft.state import S
+
+GRAVITY_MPS2 = G0_MPS2  # flat Earth, constant gravity
+
+
+def euler_rate_matrix(phi, theta) -> np.ndarray:
+    """g(x1) in ẋ1 = g(x1) x2 (eq. 1): [φ̇, θ̇, ψ̇] = g [p, q, r]; shape (N, 3, 3)."""
+    phi, theta = np.atleast_1d(phi), np.atleast_1d(theta)
+    sp, cp = np.sin(phi), np.cos(phi)
+    tt, ct = np.tan(theta), np.cos(theta)
+    g = np.zeros(phi.shape + (3, 3))
+    g[..., 0, 0] = 1.0
+    g[..., 0, 1] = sp * tt
+    g[..., 0, 2] = cp * tt
+    g[..., 1, 1] = cp
+    g[..., 1, 2] = -sp
+    g[..., 2, 1] = sp / ct
+    g[..., 2, 2] = cp / ct
+    return g
+
+
+def gravity_wind_axes(X: np.ndarray):
+    """Gravity components (g_xa, g_ya, g_za) along the wind axes, each (N,), m/s²."""
+    phi, theta = X[:, S.phi], X[:, S.theta]
+    gb = GRAVITY_MPS2 * np.stack([-np.sin(theta), np.sin(phi) * np.cos(theta),
+                                  np.cos(phi) * np.cos(theta)], axis=-1)
+    xw, yw, zw = wind_axes_in_body(X[:, S.alpha], X[:, S.beta])
+    return np.sum(gb * xw, -1), np.sum(gb * yw, -1), np.sum(gb * zw, -1)
+
+
+def _alpha_dot(X, thrust, lift, g_za, mass):
+    V, alpha, beta = X[:, S.V], X[:, S.alpha], X[:, S.beta]
+    p, q, r = X[:, S.p], X[:, S.q], X[:, S.r]
+    cb = np.cos(beta)
+    return ((-thrust * np.sin(alpha) - lift) / (mass * V * cb) + g_za / (V * cb) + q
+            - (p * np.cos(alpha) + r * np.sin(alpha)) * np.tan(beta))
+
+
+def _inertial_terms(X, c):
+    p, q, r = X[:, S.p], X[:, S.q], X[:, S.r]
+    return np.stack([(c[0] * r + c[1] * p) * q,
+                     c[4] * p * r - c[5] * (p * p - r * r),
+                     (c[7] * p - c[1] * r) * q], axis=-1)
+
+
+def _moment_to_rates(c) -> np.ndarray:
+    """[ṗ, q̇, ṙ] per unit [L̄, M, N]: the c3, c4, c7, c9 block of eq. (1), (3, 3)."""
+    return np.array([[c[2], 0.0, c[3]], [0.0, c[6], 0.0], [c[3], 0.0, c[8]]])
+
+
+def _thrust_moment(thrust, params):
+    r = params.engine.thrust_offset_m
+    # r × (T, 0, 0) = (0, r_z T, −r_y T)
+    return np.stack([np.zeros_like(thrust), r[2] * thrust, -r[1] * thrust], axis=-1)
+
+
+def derivatives(t: float, X: np.ndarray, thrust_n: np.ndarray, surfaces_rad: np.ndarray,
+                params: AircraftParams, scale: float | Mapping[str, float] = 1.0,
+                w1_rps: np.ndarray | None = None,
+                moment_dist_nm: np.ndarray | None = None) -> np.ndarray:
+    """Ẋ (N, 12) of eq. (1).
+
+    Parameters
+    ----------
+    t : float
+        Time (s); the model is autonomous, kept for integrator signatures.
+    X : (N, 12) state; thrust_n : (N,) N along body x; surfaces_rad : (N, 3) [δe, δa, δr]
+    scale : aerodynamic scale k (C_act = k C_nom), one value or a dict by axis
+    w1_rps : (N, 3) or None, added to [φ̇, θ̇, ψ̇] (the paper's w1)
+    moment_dist_nm : (N, 3) or None, added to the body moments [L̄, M, N]
+    """
+    m = params.mass_kg
+    c = params.c
+    T = np.asarray(thrust_n, dtype=float).reshape(-1)
+    V, alpha, beta = X[:, S.V], X[:, S.alpha], X[:, S.beta]
+    phi, theta, psi = X[:, S.phi], X[:, S.theta], X[:, S.psi]
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    g_xa, g_ya, g_za = gravity_wind_axes(X)
+    # The lift (and so α̇) does not depend on α̇: evaluate at α̇ = 0, then add the Cmα̇ term
+    # (linear in α̇, pitch axis only) with the model's own α̇.
+    F = forces_moments(X, surfaces_rad, params, scale)
+    adot = _alpha_dot(X, T, F[:, 2], g_za, m)
+    D, Y = F[:, 0], F[:, 1]
+    qbar, _, _ = flight_condition(X, params)
+    k_pitch = aero_scale_vector(scale)[4]
+    Mom = F[:, 3:] + _thrust_moment(T, params)
+    Mom[:, 1] += (qbar * params.wing_area_m2 * params.chord_m * k_pitch * params.aero.Cm_adot
+                  * adot * params.chord_m / (2.0 * V))
+    if moment_dist_nm is not None:
+        Mom = Mom + moment_dist_nm
+    Xd = np.empty_like(X)
+    Xd[:, S.V] = (T * ca * cb - D) / m + g_xa
+    Xd[:, S.alpha] = adot
+    Xd[:, S.beta] = ((-T * ca * sb + Y) / (m * V) + g_ya / V + X[:, S.p] * sa - X[:, S.r] * ca)
+    Xd[:, S.p:S.r + 1] = _inertial_terms(X, c) + Mom @ _moment_to_rates(c).T
+    eul = np.einsum("nij,nj->ni", euler_rate_matrix(phi, theta), X[:, S.p:S.r + 1])
+    if w1_rps is not None:
+        eul = eul + w1_rps
+    Xd[:, S.phi:S.psi + 1] = eul
+    # Velocity in north-east-down from the wind-axis velocity: V cosγ cosχ, V cosγ sinχ, −V sinγ.
+    ub = V[:, None] * np.stack([ca * cb, sb, sa * cb], axis=-1)
+    Xd[:, S.x:S.h + 1] = np.einsum("nij,nj->ni", body_to_ned(phi, theta, psi), ub) * np.array([1.0, 1.0, -1.0])
+    return Xd
+
+
+def body_to_ned(phi, theta, psi) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) taking body-axis vectors to north-east-down."""
+    cf, sf, ct, st, cs, ss = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    R = np.empty(np.shape(phi) + (3, 3))
+    R[..., 0, 0] = ct * cs
+    R[..., 0, 1] = sf * st * cs - cf * ss
+    R[..., 0, 2] = cf * st * cs + sf * ss
+    R[..., 1, 0] = ct * ss
+    R[..., 1, 1] = sf * st * ss + cf * cs
+    R[..., 1, 2] = cf * st * ss - sf * cs
+    R[..., 2, 0] = -st
+    R[..., 2, 1] = sf * ct
+    R[..., 2, 2] = cf * ct
+    return R
+
+
+def rate_model(X: np.ndarray, params: AircraftParams, scale: float | Mapping[str, float] = 1.0,
+               thrust_n: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(f (N, 3), G (N, 3, 3)) with [ṗ, q̇, ṙ] = f + G [δe, δa, δr] exactly for this model
+    (the paper's f_pqr, g_pqr; no disturbance moment).
+
+    ``thrust_n`` (N,) enters f through the thrust-line moment and α̇ (Cmα̇); None means zero
+    thrust. This is a separate affine decomposition, not a call of :func:`derivatives`.
+    """
+    ad = params.aero
+    m, c = params.mass_kg, params.c
+    k = aero_scale_vector(scale)
+    n = X.shape[0]
+    T = np.zeros(n) if thrust_n is None else np.broadcast_to(np.asarray(thrust_n, float).reshape(-1), (n,))
+    V, alpha, beta = X[:, S.V], X[:, S.alpha], X[:, S.beta]
+    zero = np.zeros((n, 3))
+    F0 = forces_moments(X, zero, params, scale)  # everything at zero surfaces
+    _, _, g_za = gravity_wind_axes(X)
+    adot0 = _alpha_dot(X, T, F0[:, 2], g_za, m)
+    qbar, mach, _ = flight_condition(X, params)
+    qS = qbar * params.wing_area_m2
+    hc = params.chord_m / (2.0 * V)
+    cb = np.cos(beta)
+    adot_de = -qS * k[2] * ad.CL_de / (m * V * cb)  # ∂α̇/∂δe through the lift
+    cm_adot = qS * params.chord_m * k[4] * ad.Cm_adot * hc  # pitch moment per unit α̇
+    M0 = F0[:, 3:] + _thrust_moment(T, params)
+    M0[:, 1] += cm_adot * adot0
+    # Moment per unit surface, about the aero reference point ...
+    B = np.zeros((n, 3, 3))
+    B[:, 0, 1] = qS * params.span_m * k[3] * (ad.Cl_da + ad.Cl_da_mach * mach)
+    B[:, 0, 2] = qS * params.span_m * k[3] * ad.Cl_dr
+    B[:, 1, 0] = qS * params.chord_m * k[4] * (ad.Cm_de + ad.Cm_de_mach * mach) + cm_adot * adot_de
+    B[:, 2, 1] = qS * params.span_m * k[5] * ad.Cn_da
+    B[:, 2, 2] = qS * params.span_m * k[5] * ad.Cn_dr
+    # ... plus the reference-point transfer of the surface-dependent lift and side force.
+    _, yw, zw = wind_axes_in_body(alpha, beta)
+    r = ad.aero_ref_offset_m
+    dF = np.stack([-(qS * k[2] * ad.CL_de)[:, None] * zw,
+                   (qS * k[1] * ad.CY_da)[:, None] * yw,
+                   (qS * k[1] * ad.CY_dr)[:, None] * yw], axis=-1)  # (N, 3 force, 3 surface)
+    B += np.cross(r[None, :, None], dF, axisa=1, axisb=1, axisc=1)
+    J = _moment_to_rates(c)
+    f = _inertial_terms(X, c) + M0 @ J.T
+    G = np.einsum("ij,njk->nik", J, B)
+    return f, G
+
+
+def speed_terms(X: np.ndarray, params: AircraftParams,
+                scale: float | Mapping[str, float] = 1.0,
+                surfaces_rad: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(drag_n (N,), g_xa_mps2 (N,)) for V̇ = (F_T cosα cosβ − D)/m + g_xa.
+
+    ``surfaces_rad`` (N, 3) adds the surface-dependent drag; None evaluates the drag at
+    zero deflection (the controller's nominal model).
+    """
+    n = X.shape[0]
+    s = np.zeros((n, 3)) if surfaces_rad is None else surfaces_rad
+    D = forces_moments(X, s, params, scale)[:, 0]
+    g_xa, _, _ = gravity_wind_axes(X)
+    return D, g_xa
