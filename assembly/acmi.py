@@ -1,0 +1,151 @@
+"""Tacview ACMI 2.2 export of a recorded flight (issue 5, item 5: ``assembly.acmi``).
+
+Format (Tacview "Technical Reference – ACMI flight recordings 2.2"): a UTF-8 text file
+whose two mandatory first lines are ``FileType=text/acmi/tacview`` and ``FileVersion=2.2``;
+object ``0`` carries global properties (``ReferenceTime``, ``ReferenceLongitude``,
+``ReferenceLatitude``); ``#<seconds>`` starts a frame, in seconds after ReferenceTime;
+``<hex id>,T=lon|lat|alt|roll|pitch|yaw`` places an object, where lon and lat are degree
+OFFSETS from the reference point, alt is metres above sea level, and roll, pitch, yaw
+are degrees (yaw = heading, clockwise from north; roll positive right wing down; pitch
+positive nose up): the paper's φ, θ, ψ in degrees.
+
+The local frame (x north, y east, h up) is mapped to latitude/longitude with
+``aircraft.geodesy.LocalFrame`` about the given origin (WGS84 radii at the origin), the
+same map the JSBSim backend uses, so the replay puts the aircraft where JSBSim flew them.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from aircraft.geodesy import LocalFrame
+from aircraft.state import N_STATE, S
+from aircraft.units import DEG_TO_RAD, RAD_TO_DEG
+from assembly.recorder import atomic_write_text
+
+MAX_RATE_HZ = 10.0  # Tacview interpolates between frames; 10 Hz keeps files small
+MODEL_NAME = "A-4"  # Tacview's 3-D model name for the JSBSim A4 (Tacview "Name" property)
+COLORS: tuple[str, ...] = ("Blue", "Red", "Green", "Orange", "Violet", "Cyan", "Yellow", "Grey")
+OBJECT_ID_BASE = 0x101  # object ids are hexadecimal in ACMI; aircraft i gets BASE + i - 1
+# Decimals: 1e-7 deg of latitude is 1.1 cm; 1e-5 deg of angle; 1 mm of altitude.
+_LONLAT_DECIMALS = 7
+_ALT_DECIMALS = 3
+_ANGLE_DECIMALS = 5
+
+
+def decimate_indices(t_s: np.ndarray, max_rate_hz: float = MAX_RATE_HZ) -> np.ndarray:
+    """Indices of samples kept so that consecutive kept times are >= 1/max_rate_hz apart.
+
+    Greedy from the first sample; the last sample is always kept too (the final state
+    of the replay), even if closer than the period to the previous kept one.
+    """
+    t = np.asarray(t_s, dtype=float)
+    if t.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    period = 1.0 / float(max_rate_hz)
+    keep = [0]
+    last = t[0]
+    for k in range(1, t.size):  # output path, not a hot loop (<= 10^5 samples)
+        if t[k] - last >= period - 1e-9:
+            keep.append(k)
+            last = t[k]
+    if keep[-1] != t.size - 1:
+        keep.append(t.size - 1)
+    return np.asarray(keep, dtype=np.intp)
+
+
+def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Sequence[str] | None = None,
+              reference_time: str = "2026-01-01T00:00:00Z", *, max_rate_hz: float = MAX_RATE_HZ,
+              title: str = "Collaborative assembly", model_name: str = MODEL_NAME) -> str:
+    """The ACMI 2.2 text of a flight; see :func:`write_acmi` for the parameters."""
+    t = np.asarray(t_s, dtype=float)
+    X = np.asarray(X, dtype=float)
+    if t.ndim != 1 or X.ndim != 3 or X.shape[0] != t.size or X.shape[2] != N_STATE:
+        raise ValueError(f"write_acmi: expected t_s (T,) and X (T, N, {N_STATE}), got {t.shape} and {X.shape}")
+    if t.size and (not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0)):
+        raise ValueError("write_acmi t_s: expected finite, non-decreasing times")
+    if not np.all(np.isfinite(X)):
+        k, i, c = np.argwhere(~np.isfinite(X))[0]
+        raise ValueError(f"write_acmi X: aircraft {i + 1} has a non-finite state (column {c}) at t = {t[k]}")
+    if not (math.isfinite(max_rate_hz) and max_rate_hz > 0):
+        raise ValueError(f"write_acmi max_rate_hz = {max_rate_hz!r}; expected a rate > 0 Hz")
+    n = X.shape[1]
+    names = [f"U{i + 1}" for i in range(n)] if names is None else [str(s) for s in names]
+    if len(names) != n:
+        raise ValueError(f"write_acmi names: {len(names)} names for {n} aircraft")
+    for s in names + [title, model_name]:
+        if any(ch in s for ch in ",\n"):
+            raise ValueError(f"write_acmi: name {s!r} may not contain a comma or newline")
+    frame = LocalFrame(float(origin_lat_deg) * DEG_TO_RAD, float(origin_lon_deg) * DEG_TO_RAD)
+
+    keep = decimate_indices(t, max_rate_hz)
+    tk = t[keep]
+    Xk = X[keep]
+    lat, lon, alt = frame.to_geodetic(Xk[:, :, S.x], Xk[:, :, S.y], Xk[:, :, S.h])
+    # Rounded to the printed decimals, then "+ 0.0" turns -0.0 into 0.0, so that rounding
+    # noise at the origin does not print as "-0.0000000".
+    dlon = np.round(lon * RAD_TO_DEG - float(origin_lon_deg), _LONLAT_DECIMALS) + 0.0
+    dlat = np.round(lat * RAD_TO_DEG - float(origin_lat_deg), _LONLAT_DECIMALS) + 0.0
+    roll = _wrap180(Xk[:, :, S.phi] * RAD_TO_DEG)
+    pitch = Xk[:, :, S.theta] * RAD_TO_DEG
+    yaw = np.mod(Xk[:, :, S.psi] * RAD_TO_DEG, 360.0)
+    yaw = np.where(yaw >= 360.0, 0.0, yaw)  # mod can round up to exactly 360
+
+    lines = [
+        "FileType=text/acmi/tacview",
+        "FileVersion=2.2",
+        f"0,ReferenceTime={reference_time}",
+        f"0,ReferenceLongitude={float(origin_lon_deg):.7f},ReferenceLatitude={float(origin_lat_deg):.7f}",
+        f"0,Title={title}",
+        "0,DataSource=assembly-sim",
+    ]
+    ids = [f"{OBJECT_ID_BASE + i:x}" for i in range(n)]
+    a, b, c = _LONLAT_DECIMALS, _ALT_DECIMALS, _ANGLE_DECIMALS
+    fmt = f"%s,T=%.{a}f|%.{a}f|%.{b}f|%.{c}f|%.{c}f|%.{c}f"
+    first = [f",Name={model_name},Type=Air+FixedWing,Pilot={names[i]},Color={COLORS[i % len(COLORS)]}"
+             for i in range(n)]
+    for k in range(tk.size):
+        lines.append(f"#{tk[k]:.3f}")
+        for i in range(n):
+            line = fmt % (ids[i], dlon[k, i], dlat[k, i], alt[k, i], roll[k, i], pitch[k, i], yaw[k, i])
+            lines.append(line + first[i] if k == 0 else line)
+    return "\n".join(lines) + "\n"
+
+
+def write_acmi(path, t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Sequence[str] | None = None,
+               reference_time: str = "2026-01-01T00:00:00Z", *, max_rate_hz: float = MAX_RATE_HZ,
+               title: str = "Collaborative assembly", model_name: str = MODEL_NAME) -> Path:
+    """Write a flight as a Tacview ACMI 2.2 text file, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Output file (conventionally ``assembly.acmi``).
+    t_s : (T,) float
+        Times (s after ``reference_time``), non-decreasing.
+    X : (T, N, 12) float
+        Fleet states (``aircraft.state.STATE_NAMES`` columns; x north, y east, h up in m
+        about the origin; angles in rad).
+    origin_lat_deg, origin_lon_deg : float
+        Geodetic position of the local frame's origin (deg); also Tacview's reference point.
+    names : sequence of str, optional
+        Pilot name of each aircraft (default ``U1 .. UN`` as in the paper).
+    reference_time : str
+        ISO 8601 UTC time of t = 0.
+    max_rate_hz : float
+        Frames are decimated to at most this rate (plus the last sample).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    text = acmi_text(t_s, X, origin_lat_deg, origin_lon_deg, names, reference_time,
+                     max_rate_hz=max_rate_hz, title=title, model_name=model_name)
+    return atomic_write_text(Path(path), [text])
+
+
+def _wrap180(a_deg: np.ndarray) -> np.ndarray:
+    return (a_deg + 180.0) % 360.0 - 180.0

@@ -1,0 +1,311 @@
+"""The paper's figures from the recorded arrays (Figure 5 a–e and Figure 3 a–b), as PNG.
+
+Each ``figure_*`` function builds and returns a :class:`matplotlib.figure.Figure` (no
+pyplot, no global state, no display: the Agg canvas renders PNG), so tests can inspect
+the plotted data; :func:`save_figure` writes one atomically and :func:`make_figures`
+writes the whole set and returns the paths.
+
+Axes conventions: the plan view puts y (east) horizontal and x (north) vertical, the
+state axes of the paper; the 3-D view uses (east, north, up) so it is right-handed.
+Angles are plotted in degrees, everything else in SI.
+"""
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from scipy.special import expit
+
+from aircraft.state import N_STATE, S
+from aircraft.units import RAD_TO_DEG
+from assembly.recorder import atomic_write_bytes
+
+DPI = 110
+HIGHLIGHT_PAIR = (2, 3)  # Section 4: the close encounter of aircraft 2 and 3
+_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
+           "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+
+
+def _color(i: int) -> str:
+    return _COLORS[i % len(_COLORS)]
+
+
+def _check_X(t_s, X):
+    t = np.asarray(t_s, dtype=float)
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 3 or X.shape[2] != N_STATE or t.shape != (X.shape[0],):
+        raise ValueError(f"figures: expected t_s (T,) and X (T, N, {N_STATE}), got {t.shape} and {X.shape}")
+    return t, X
+
+
+def weight_function(z_m, comm_radius_m: float, c0: float, h: float) -> np.ndarray:
+    """Topology weight f(z) = 1 / (1 + exp(c0 z / R_c − h)) of Section 3.1 (NOTES.md reading)."""
+    # expit(h − c0 z/R_c) is the same function without overflow for large z.
+    return expit(h - c0 * np.asarray(z_m, dtype=float) / comm_radius_m)
+
+
+# ---------------------------------------------------------------------------- Figure 5
+def figure_3d(t_s, X) -> Figure:
+    """Figure 5a: 3-D trajectories (east, north, up), start and end marked."""
+    t, X = _check_X(t_s, X)
+    fig = Figure(figsize=(8, 6.5), dpi=DPI)
+    ax = fig.add_subplot(projection="3d")
+    for i in range(X.shape[1]):
+        ax.plot(X[:, i, S.y], X[:, i, S.x], X[:, i, S.h], color=_color(i), lw=1.2, label=f"U{i + 1}")
+        ax.scatter([X[0, i, S.y]], [X[0, i, S.x]], [X[0, i, S.h]], color=_color(i), marker="o", s=16)
+    ax.set_xlabel("y east / m")
+    ax.set_ylabel("x north / m")
+    ax.set_zlabel("h / m")
+    ax.set_title("(a) Assembly, 3-D view")
+    ax.legend(loc="upper left")
+    return fig
+
+
+def figure_plan(t_s, X, dubins_paths: Sequence[np.ndarray] | None = None,
+                assembly_points_m: np.ndarray | None = None) -> Figure:
+    """Figure 5b: plan view, y east horizontal, x north vertical.
+
+    Parameters
+    ----------
+    dubins_paths : sequence of (K_i, >=2) arrays, optional
+        Planned paths, columns (x north, y east[, h]) in m, drawn dashed.
+    assembly_points_m : (N, >=2) array, optional
+        Assembly points (x, y[, h]) in m, drawn as crosses and numbered.
+    """
+    t, X = _check_X(t_s, X)
+    fig = Figure(figsize=(7, 7), dpi=DPI)
+    ax = fig.add_subplot()
+    for i in range(X.shape[1]):
+        ax.plot(X[:, i, S.y], X[:, i, S.x], color=_color(i), lw=1.2, label=f"U{i + 1}")
+        ax.plot([X[0, i, S.y]], [X[0, i, S.x]], "o", color=_color(i), ms=4)
+    if dubins_paths is not None:
+        for i, p in enumerate(dubins_paths):
+            p = np.asarray(p, dtype=float)
+            ax.plot(p[:, 1], p[:, 0], "--", color=_color(i), lw=0.8, alpha=0.8, gid=f"dubins-{i + 1}")
+    if assembly_points_m is not None:
+        m = np.asarray(assembly_points_m, dtype=float)
+        ax.plot(m[:, 1], m[:, 0], "kx", ms=7, gid="assembly-points")
+        for k, (x, y) in enumerate(m[:, :2]):
+            ax.annotate(f"M{k + 1}", (y, x), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.set_xlabel("y east / m")
+    ax.set_ylabel("x north / m")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, lw=0.3)
+    ax.set_title("(b) Assembly, plan view")
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def figure_profile(t_s, X) -> Figure:
+    """Figure 5c: profile, altitude h against time."""
+    t, X = _check_X(t_s, X)
+    fig = Figure(figsize=(8, 4), dpi=DPI)
+    ax = fig.add_subplot()
+    for i in range(X.shape[1]):
+        ax.plot(t, X[:, i, S.h], color=_color(i), lw=1.2, label=f"U{i + 1}")
+    ax.set_xlabel("t / s")
+    ax.set_ylabel("h / m")
+    ax.grid(True, lw=0.3)
+    ax.set_title("(c) Assembly, profile")
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def pair_link_weight(weight: np.ndarray, i: int, j: int) -> np.ndarray:
+    """(T,) weight of the link between aircraft i and j (0-based) in either direction.
+
+    Choice: Figure 5d plots one weight per pair; a directed G1 edge counts for the pair,
+    so the plotted weight is max(w_ij, w_ji).
+    """
+    return np.maximum(weight[:, i, j], weight[:, j, i])
+
+
+def figure_topology(t_s, distance, weight, comm_radius_m: float, z_min_m: float,
+                    highlight: tuple[int, int] = HIGHLIGHT_PAIR) -> Figure:
+    """Figure 5d: topology weight and distance of every pair over time.
+
+    Parameters
+    ----------
+    distance, weight : (T, N, N) float
+        As recorded (m; weight in [0, 1]).
+    comm_radius_m, z_min_m : float
+        R_c and the potential field's z_min, drawn as horizontal lines.
+    highlight : (int, int)
+        1-based pair drawn thick and black (aircraft 2 and 3 in the paper).
+    """
+    t = np.asarray(t_s, dtype=float)
+    d = np.asarray(distance, dtype=float)
+    w = np.asarray(weight, dtype=float)
+    if d.ndim != 3 or d.shape != w.shape or d.shape[0] != t.size or d.shape[1] != d.shape[2]:
+        raise ValueError(f"figure_topology: expected t_s (T,), distance and weight (T, N, N), got "
+                         f"{t.shape}, {d.shape}, {w.shape}")
+    n = d.shape[1]
+    hi = tuple(sorted(highlight))
+    fig = Figure(figsize=(9, 7), dpi=DPI)
+    ax_w, ax_d = fig.subplots(2, 1, sharex=True)
+    for k, (i, j) in enumerate(zip(*np.triu_indices(n, 1))):
+        pair = (i + 1, j + 1)
+        style = dict(color="k", lw=2.2, zorder=3) if pair == hi else dict(color=_color(k), lw=0.9, alpha=0.8)
+        label = f"{i + 1}-{j + 1}"
+        ax_w.plot(t, pair_link_weight(w, i, j), label=label, gid=f"weight-{label}", **style)
+        ax_d.plot(t, d[:, i, j], label=label, gid=f"distance-{label}", **style)
+    ax_d.axhline(comm_radius_m, color="tab:blue", ls="--", lw=1.0, gid="R_c")
+    ax_d.axhline(z_min_m, color="tab:red", ls="--", lw=1.0, gid="z_min")
+    ax_d.annotate(f"R_c = {comm_radius_m:g} m", (t[0] if t.size else 0.0, comm_radius_m), fontsize=8,
+                  xytext=(2, 2), textcoords="offset points", color="tab:blue")
+    ax_d.annotate(f"z_min = {z_min_m:g} m", (t[0] if t.size else 0.0, z_min_m), fontsize=8,
+                  xytext=(2, 2), textcoords="offset points", color="tab:red")
+    ax_w.set_ylabel("link weight")
+    ax_w.set_ylim(-0.05, 1.05)
+    ax_d.set_ylabel("distance / m")
+    ax_d.set_yscale("log")
+    ax_d.set_xlabel("t / s")
+    for ax in (ax_w, ax_d):
+        ax.grid(True, lw=0.3)
+    ax_w.legend(loc="upper right", fontsize=7, ncol=5)
+    ax_w.set_title(f"(d) Topology weights and inter-aircraft distances (pair {hi[0]}-{hi[1]} in black)")
+    return fig
+
+
+STATE_PANELS: tuple[tuple[int, str, float], ...] = (
+    (S.V, "V / (m/s)", 1.0),
+    (S.phi, "phi / deg", RAD_TO_DEG),
+    (S.theta, "theta / deg", RAD_TO_DEG),
+    (S.psi, "psi / deg", RAD_TO_DEG),
+    (S.h, "h / m", 1.0),
+)
+
+
+def figure_states(t_s, X, phase_times_s: Mapping[str, float] | None = None) -> Figure:
+    """Figure 5e: V, φ, θ, ψ, h of every aircraft over time, phase changes as vertical lines.
+
+    Parameters
+    ----------
+    phase_times_s : mapping name -> time (s), optional
+        Fleet phase start times (e.g. accompanying, tight, complete); NaN/None skipped.
+    """
+    t, X = _check_X(t_s, X)
+    fig = Figure(figsize=(9, 10), dpi=DPI)
+    axes = fig.subplots(len(STATE_PANELS), 1, sharex=True)
+    for ax, (col, label, scale) in zip(axes, STATE_PANELS):
+        for i in range(X.shape[1]):
+            y = X[:, i, col]
+            if col == S.psi:
+                y = np.unwrap(y)  # choice: heading drawn continuous, without the ±180° jumps
+            ax.plot(t, y * scale, color=_color(i), lw=1.0, label=f"U{i + 1}")
+        for name, tp in (phase_times_s or {}).items():
+            if tp is not None and math.isfinite(tp):
+                ax.axvline(tp, color="0.4", ls=":", lw=1.0, gid=f"phase-{name}")
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+    for name, tp in (phase_times_s or {}).items():
+        if tp is not None and math.isfinite(tp):
+            axes[0].annotate(name, (tp, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                             rotation=90, va="top", ha="right")
+    axes[-1].set_xlabel("t / s")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=X.shape[1])
+    axes[0].set_title("(e) Aircraft states")
+    return fig
+
+
+# ---------------------------------------------------------------------------- Figure 3
+def figure_g1(edges: Sequence[tuple[int, int]], n: int) -> Figure:
+    """Figure 3a: the static graph G1, nodes on a circle, an arrow j -> i per edge (1-based)."""
+    edges = [tuple(int(v) for v in e) for e in edges]
+    for e in edges:
+        if len(e) != 2 or not all(1 <= v <= n for v in e) or e[0] == e[1]:
+            raise ValueError(f"figure_g1: edge {e!r}: expected (from, to) with distinct aircraft in 1..{n}")
+    ang = math.pi / 2 - 2 * math.pi * np.arange(n) / n  # node 1 at the top, clockwise
+    pos = np.column_stack([np.cos(ang), np.sin(ang)])
+    fig = Figure(figsize=(5, 5), dpi=DPI)
+    ax = fig.add_subplot()
+    for a, b in edges:
+        ax.annotate("", xy=pos[b - 1], xytext=pos[a - 1], gid=f"edge-{a}-{b}",
+                    arrowprops=dict(arrowstyle="-|>", lw=1.4, color="k", shrinkA=14, shrinkB=14,
+                                    connectionstyle="arc3,rad=0.08"))
+    ax.scatter(pos[:, 0], pos[:, 1], s=600, c=[_color(i) for i in range(n)], zorder=3, gid="nodes")
+    for i, (x, y) in enumerate(pos):
+        ax.text(x, y, str(i + 1), ha="center", va="center", color="w", fontsize=12, weight="bold", zorder=4)
+    ax.set_xlim(-1.4, 1.4)
+    ax.set_ylim(-1.4, 1.4)
+    ax.set_aspect("equal")
+    ax.axis("off")
+    ax.set_title("(a) Communication topology G1")
+    return fig
+
+
+def figure_weight_function(comm_radius_m: float, c0: float, h: float, n_points: int = 400) -> Figure:
+    """Figure 3b: f(z) = 1 / (1 + exp(c0 z / R_c − h)) over 0 … 1.2 R_c."""
+    if not (math.isfinite(comm_radius_m) and comm_radius_m > 0):
+        raise ValueError(f"figure_weight_function comm_radius_m = {comm_radius_m!r}; expected > 0 m")
+    z = np.linspace(0.0, 1.2 * comm_radius_m, n_points)
+    fig = Figure(figsize=(6, 4), dpi=DPI)
+    ax = fig.add_subplot()
+    ax.plot(z, weight_function(z, comm_radius_m, c0, h), color="k", lw=1.5, gid="f")
+    ax.axvline(comm_radius_m, color="tab:blue", ls="--", lw=1.0, gid="R_c")
+    ax.set_xlabel("z / m")
+    ax.set_ylabel("f(z)")
+    ax.grid(True, lw=0.3)
+    ax.set_title(f"(b) Topology weight, c0 = {c0:g}, R_c = {comm_radius_m:g} m, h = {h:g}")
+    return fig
+
+
+# ---------------------------------------------------------------------------- output
+def save_figure(fig: Figure, path) -> Path:
+    """Render ``fig`` as PNG and write it atomically to ``path``."""
+    buf = io.BytesIO()
+    # No "Software" metadata: the bytes then depend on the data, not the matplotlib version string.
+    fig.savefig(buf, format="png", metadata={"Software": None}, bbox_inches="tight")
+    return atomic_write_bytes(Path(path), buf.getvalue())
+
+
+FIGURE_FILES: tuple[str, ...] = (
+    "fig5a_3d.png", "fig5b_plan.png", "fig5c_profile.png", "fig5d_topology.png", "fig5e_states.png",
+    "fig3a_g1.png", "fig3b_weight_function.png",
+)
+
+
+def build_figures(t_s, X, distance, weight, *, g1_edges, comm_radius_m: float, c0: float, h: float,
+                  z_min_m: float, phase_times_s: Mapping[str, float] | None = None,
+                  dubins_paths=None, assembly_points_m=None) -> dict[str, Figure]:
+    """Every figure, keyed by its file name (``FIGURE_FILES``)."""
+    X = np.asarray(X, dtype=float)
+    figs = [
+        figure_3d(t_s, X),
+        figure_plan(t_s, X, dubins_paths, assembly_points_m),
+        figure_profile(t_s, X),
+        figure_topology(t_s, distance, weight, comm_radius_m, z_min_m),
+        figure_states(t_s, X, phase_times_s),
+        figure_g1(g1_edges, X.shape[1]),
+        figure_weight_function(comm_radius_m, c0, h),
+    ]
+    return dict(zip(FIGURE_FILES, figs))
+
+
+def make_figures(out_dir, t_s, X, distance, weight, *, g1_edges, comm_radius_m: float, c0: float, h: float,
+                 z_min_m: float, phase_times_s: Mapping[str, float] | None = None,
+                 dubins_paths=None, assembly_points_m=None) -> list[Path]:
+    """Build and save every figure into ``out_dir``; returns the files written.
+
+    Parameters
+    ----------
+    t_s : (T,), X : (T, N, 12), distance, weight : (T, N, N)
+        The recorded arrays (``Recorder.t_s``, ``.X``, ``.distance``, ``.weight``).
+    g1_edges : sequence of (from, to), 1-based
+    comm_radius_m, c0, h : float
+        Topology parameters (Section 3.1); z_min_m: the potential field's z_min.
+    phase_times_s : mapping name -> s, optional
+        Fleet phase start times, drawn on the state figure.
+    dubins_paths, assembly_points_m : optional
+        Overlaid on the plan view (see :func:`figure_plan`).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = build_figures(t_s, X, distance, weight, g1_edges=g1_edges, comm_radius_m=comm_radius_m, c0=c0, h=h,
+                         z_min_m=z_min_m, phase_times_s=phase_times_s, dubins_paths=dubins_paths,
+                         assembly_points_m=assembly_points_m)
+    return [save_figure(fig, out / name) for name, fig in figs.items()]

@@ -1,0 +1,229 @@
+"""The ground station's assembly-command protocol (Section 2.1 of the paper).
+
+"The process begins when the ground station transmits an assembly command. Each aircraft,
+upon receiving this command, must send back an acknowledgment; if an aircraft fails to
+receive the command, the ground station will retransmit it. Once the command is
+acknowledged by all aircraft, the ground station assigns each a unique identifier."
+
+The paper gives no protocol numbers; this module is an event-driven model of that text
+on the mission's shared clock. :meth:`GroundStation.update` is called once per guidance
+step and returns the :class:`Event` s of that step:
+
+* at the first call the command is broadcast to every aircraft;
+* each message (the command to aircraft i, and aircraft i's acknowledgement) is lost
+  independently with ``loss_probability`` (one draw of the seeded generator per message,
+  in aircraft order, so the same seed gives the same event list);
+* radio propagation is instantaneous: a command that is not lost is received in the step
+  it was sent, and the aircraft acknowledges in that step; the acknowledgement reaches the
+  station ``ACK_DELAY_STEPS`` guidance steps later (choice);
+* every ``retransmit_interval_s`` the station retransmits to each aircraft whose
+  acknowledgement has not arrived, at most ``max_retransmissions`` times; an aircraft that
+  receives the command again acknowledges again (the duplicate is logged);
+* if acknowledgements are still missing one interval after the last retransmission the
+  protocol fails (``status = "failed"``, an ``assembly_failed`` event naming the silent
+  aircraft);
+* ``id_assignment_delay_s`` after the last acknowledgement the station assigns the
+  identifiers 1..N (aircraft i gets identifier i, the paper's Table 1 numbering: choice)
+  and :attr:`ready` becomes True.
+
+Aircraft are numbered 1..N in events; aircraft 0 is the ground station / the fleet.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# Choice: an acknowledgement sent at guidance step k reaches the station at step k + 1
+# (one guidance step of link latency; the paper gives none).
+ACK_DELAY_STEPS = 1
+# Float tolerance when comparing the clock with a retransmission or assignment deadline,
+# so that 10 steps of 0.1 s count as 1.0 s.
+_TIME_EPS_S = 1e-9
+
+GROUND_STATION = 0  # the "aircraft" number of fleet-level events
+
+EVENT_NAMES = (
+    "command_sent", "command_lost", "command_received", "ack_sent", "ack_lost",
+    "ack_received", "retransmit", "ids_assigned", "assembly_failed",
+)
+
+
+@dataclass(frozen=True)
+class Event:
+    """One logged event.
+
+    Attributes
+    ----------
+    t : float
+        Simulated time (s).
+    aircraft : int
+        1..N, or 0 for the ground station / the whole fleet.
+    event : str
+        Event name (``snake_case``).
+    detail : str
+        Free text (may be empty).
+    """
+
+    t: float
+    aircraft: int
+    event: str
+    detail: str = ""
+
+
+class GroundStation:
+    """Event-driven assembly-command protocol of Section 2.1.
+
+    Parameters
+    ----------
+    config : object
+        Has ``loss_probability`` (in [0, 1)), ``retransmit_interval_s`` (> 0),
+        ``max_retransmissions`` (int >= 0) and ``id_assignment_delay_s`` (>= 0);
+        ``assembly.scenario.GroundStation``.
+    n : int
+        Number of aircraft (>= 1).
+    rng : numpy.random.Generator
+        Source of the message losses (seed it for reproducible runs).
+    """
+
+    def __init__(self, config, n: int, rng: np.random.Generator):
+        self.loss_probability = _check(config, "loss_probability", lambda v: 0.0 <= v < 1.0, "in [0, 1)")
+        self.retransmit_interval_s = _check(config, "retransmit_interval_s", lambda v: v > 0.0, "> 0 s")
+        self.max_retransmissions = int(_check(config, "max_retransmissions",
+                                              lambda v: v >= 0 and float(v).is_integer(), "an integer >= 0"))
+        self.id_assignment_delay_s = _check(config, "id_assignment_delay_s", lambda v: v >= 0.0, ">= 0 s")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"GroundStation n = {n!r}; expected an integer number of aircraft >= 1")
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"GroundStation rng = {rng!r}; expected a numpy.random.Generator")
+        self.n = int(n)
+        self._rng = rng
+        self._ack_time_s = np.full(self.n, np.nan)
+        # Acknowledgements in flight: (arrival step, aircraft index 0-based, lost?)
+        self._in_flight: list[tuple[int, int, bool]] = []
+        self._received: set[int] = set()  # aircraft that have received the command at least once
+        self._step = -1  # index of the current update() call
+        self._last_send_t: float | None = None
+        self._retransmissions = 0
+        self._all_acked_t: float | None = None
+        self._status = "idle"
+        self._detail = ""
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def status(self) -> str:
+        """``"idle"`` (before the first update), ``"waiting"``, ``"ready"`` or ``"failed"``."""
+        return self._status
+
+    @property
+    def detail(self) -> str:
+        """Why the protocol failed ('' unless :attr:`failed`)."""
+        return self._detail
+
+    @property
+    def ready(self) -> bool:
+        """True once every aircraft has acknowledged and the identifiers are assigned."""
+        return self._status == "ready"
+
+    @property
+    def failed(self) -> bool:
+        """True when the retransmission limit was reached with aircraft still silent."""
+        return self._status == "failed"
+
+    @property
+    def ack_time_s(self) -> np.ndarray:
+        """(N,) time of each aircraft's first acknowledgement to arrive (s), NaN if none yet."""
+        return self._ack_time_s.copy()
+
+    @property
+    def retransmissions(self) -> int:
+        """Number of retransmission rounds sent so far."""
+        return self._retransmissions
+
+    # ------------------------------------------------------------------ protocol
+    def update(self, t_s: float) -> list[Event]:
+        """Advance the protocol to time ``t_s`` (one call per guidance step).
+
+        Returns
+        -------
+        list of Event
+            The events of this step, in the order they happened.
+        """
+        t = float(t_s)
+        if not math.isfinite(t):
+            raise ValueError(f"GroundStation.update t_s = {t_s!r}; expected a finite time")
+        if self._status in ("ready", "failed"):
+            return []
+        self._step += 1
+        events: list[Event] = []
+        if self._status == "idle":
+            self._status = "waiting"
+            self._send(t, range(self.n), events)
+            return events
+
+        self._deliver_acks(t, events)
+        silent = self._silent()
+        if silent.size == 0:
+            if t + _TIME_EPS_S >= self._all_acked_t + self.id_assignment_delay_s:
+                for i in range(self.n):
+                    events.append(Event(t, i + 1, "ids_assigned", f"identifier {i + 1}"))
+                self._status = "ready"
+            return events
+
+        if t + _TIME_EPS_S >= self._last_send_t + self.retransmit_interval_s:
+            names = ", ".join(str(i + 1) for i in silent)
+            if self._retransmissions >= self.max_retransmissions:
+                self._status = "failed"
+                self._detail = (f"no acknowledgement from aircraft {names} after "
+                                f"{self._retransmissions} retransmissions")
+                events.append(Event(t, GROUND_STATION, "assembly_failed", self._detail))
+                return events
+            self._retransmissions += 1
+            events.append(Event(t, GROUND_STATION, "retransmit",
+                                f"attempt {self._retransmissions}/{self.max_retransmissions} to aircraft {names}"))
+            self._send(t, silent, events)
+        return events
+
+    def _silent(self) -> np.ndarray:
+        return np.flatnonzero(np.isnan(self._ack_time_s))
+
+    def _send(self, t: float, targets, events: list[Event]) -> None:
+        """Send the command to ``targets`` (0-based); receivers acknowledge at once."""
+        self._last_send_t = t
+        for i in targets:
+            i = int(i)
+            events.append(Event(t, i + 1, "command_sent", ""))
+            if self._rng.random() < self.loss_probability:
+                events.append(Event(t, i + 1, "command_lost", ""))
+                continue
+            duplicate = i in self._received
+            events.append(Event(t, i + 1, "command_received", "duplicate" if duplicate else ""))
+            self._received.add(i)
+            lost = bool(self._rng.random() < self.loss_probability)
+            self._in_flight.append((self._step + ACK_DELAY_STEPS, i, lost))
+            events.append(Event(t, i + 1, "ack_sent", "duplicate" if duplicate else ""))
+
+    def _deliver_acks(self, t: float, events: list[Event]) -> None:
+        due = [m for m in self._in_flight if m[0] <= self._step]
+        self._in_flight = [m for m in self._in_flight if m[0] > self._step]
+        for _, i, lost in due:
+            if lost:
+                events.append(Event(t, i + 1, "ack_lost", ""))
+                continue
+            first = bool(np.isnan(self._ack_time_s[i]))
+            events.append(Event(t, i + 1, "ack_received", "" if first else "duplicate"))
+            if first:
+                self._ack_time_s[i] = t
+        if self._all_acked_t is None and not np.isnan(self._ack_time_s).any():
+            self._all_acked_t = t
+
+
+def _check(config, key: str, ok, expected: str) -> float:
+    if not hasattr(config, key):
+        raise ValueError(f"ground station config {config!r}: missing {key}")
+    v = getattr(config, key)
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(v) or not ok(v):
+        raise ValueError(f"ground station config {key} = {v!r}; expected {expected}")
+    return float(v)

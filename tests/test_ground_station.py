@@ -1,0 +1,162 @@
+"""Ground-station protocol (Section 2.1): command, acknowledgement, loss, retransmission,
+failure after the limit, identifiers only after every acknowledgement."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from assembly.ground_station import ACK_DELAY_STEPS, EVENT_NAMES, Event, GroundStation
+from assembly.scenario import GroundStation as GroundStationConfig
+
+DT = 0.1  # guidance step (s)
+
+
+def run(config, n=5, seed=0, steps=2000):
+    """Drive the protocol until ready/failed; return (station, events)."""
+    gs = GroundStation(config, n, np.random.default_rng(seed))
+    events = []
+    for k in range(steps):
+        events += gs.update(round(k * DT, 10))
+        if gs.ready or gs.failed:
+            break
+    return gs, events
+
+
+def of(events, name, aircraft=None):
+    return [e for e in events if e.event == name and (aircraft is None or e.aircraft == aircraft)]
+
+
+def test_no_loss_every_aircraft_acknowledges_one_step_after_the_broadcast():
+    cfg = GroundStationConfig(loss_probability=0.0, id_assignment_delay_s=0.5)
+    gs, ev = run(cfg)
+    assert gs.ready and not gs.failed
+    np.testing.assert_allclose(gs.ack_time_s, np.full(5, ACK_DELAY_STEPS * DT))
+    assert [e.aircraft for e in of(ev, "command_sent")] == [1, 2, 3, 4, 5]
+    assert all(e.t == 0.0 for e in of(ev, "command_sent"))
+    assert not of(ev, "retransmit") and not of(ev, "command_lost") and not of(ev, "ack_lost")
+    ids = of(ev, "ids_assigned")
+    assert [e.aircraft for e in ids] == [1, 2, 3, 4, 5]
+    assert [e.detail for e in ids] == [f"identifier {i}" for i in range(1, 6)]
+    # identifiers exactly id_assignment_delay_s after the last acknowledgement
+    assert ids[0].t == pytest.approx(DT + 0.5)
+    assert {e.event for e in ev} <= set(EVENT_NAMES)
+
+
+def test_seeded_loss_gives_the_same_event_list_and_another_seed_a_different_one():
+    cfg = GroundStationConfig(loss_probability=0.4, max_retransmissions=30)
+    _, a = run(cfg, seed=7)
+    _, b = run(cfg, seed=7)
+    _, c = run(cfg, seed=8)
+    assert a == b
+    assert a != c
+    assert of(a, "command_lost") or of(a, "ack_lost")  # loss 0.4 on >= 10 messages: some lost
+
+
+def test_losses_match_the_probability_over_many_messages():
+    # Each message is lost independently with p: the observed fraction over many runs is
+    # within 4 standard errors of p (binomial).
+    p = 0.3
+    cfg = GroundStationConfig(loss_probability=p, max_retransmissions=50)
+    lost = sent = 0
+    for seed in range(60):
+        _, ev = run(cfg, seed=seed)
+        sent += len(of(ev, "command_sent")) + len(of(ev, "ack_sent"))
+        lost += len(of(ev, "command_lost")) + len(of(ev, "ack_lost"))
+    se = np.sqrt(p * (1 - p) / sent)
+    assert abs(lost / sent - p) < 4 * se
+
+
+def test_high_loss_and_few_retransmissions_fail_naming_the_silent_aircraft():
+    cfg = GroundStationConfig(loss_probability=0.99, max_retransmissions=2, retransmit_interval_s=1.0)
+    gs, ev = run(cfg, n=3, seed=3)
+    assert gs.failed and not gs.ready and gs.status == "failed"
+    silent = [i + 1 for i in np.flatnonzero(np.isnan(gs.ack_time_s))]
+    assert silent  # with p = 0.99 and 3 attempts, someone stays silent for this seed
+    fail = of(ev, "assembly_failed")
+    assert len(fail) == 1 and fail[0].aircraft == 0
+    assert f"aircraft {', '.join(map(str, silent))}" in fail[0].detail
+    assert gs.detail == fail[0].detail
+    assert len(of(ev, "retransmit")) == 2
+    # the failure is declared one interval after the last retransmission
+    assert fail[0].t == pytest.approx(of(ev, "retransmit")[-1].t + 1.0)
+    assert not of(ev, "ids_assigned")
+    assert gs.update(1000.0) == []  # terminal
+
+
+def test_zero_retransmissions_fail_after_one_interval_if_the_command_is_lost():
+    cfg = GroundStationConfig(loss_probability=0.99, max_retransmissions=0, retransmit_interval_s=2.0)
+    gs, ev = run(cfg, n=2, seed=0)
+    assert gs.failed
+    assert of(ev, "assembly_failed")[0].t == pytest.approx(2.0)
+
+
+def test_every_aircraft_acknowledged_before_identifiers_are_assigned():
+    cfg = GroundStationConfig(loss_probability=0.5, max_retransmissions=40, id_assignment_delay_s=0.3)
+    for seed in range(20):
+        gs, ev = run(cfg, seed=seed)
+        assert gs.ready
+        first_id = of(ev, "ids_assigned")[0].t
+        for i in range(1, 6):
+            acks = of(ev, "ack_received", i)
+            assert acks and acks[0].t <= first_id - 0.3 + 1e-9
+            assert gs.ack_time_s[i - 1] == acks[0].t
+        # nothing is sent after the identifiers
+        assert max(e.t for e in ev if e.event != "ids_assigned") <= first_id
+
+
+def test_retransmissions_are_spaced_by_the_interval_and_go_only_to_silent_aircraft():
+    cfg = GroundStationConfig(loss_probability=0.6, max_retransmissions=40, retransmit_interval_s=1.5)
+    gs, ev = run(cfg, seed=11)
+    assert gs.ready
+    rt = of(ev, "retransmit")
+    assert len(rt) >= 2
+    times = np.array([0.0] + [e.t for e in rt])
+    np.testing.assert_allclose(np.diff(times), 1.5, atol=1e-9)
+    for e in rt:
+        sent = {s.aircraft for s in of(ev, "command_sent") if s.t == e.t}
+        acked_before = {a.aircraft for a in of(ev, "ack_received") if a.t <= e.t}
+        assert sent and not (sent & acked_before)
+        assert e.detail.endswith("aircraft " + ", ".join(map(str, sorted(sent))))
+
+
+def test_an_aircraft_whose_ack_was_lost_receives_a_duplicate_and_re_acknowledges():
+    cfg = GroundStationConfig(loss_probability=0.5, max_retransmissions=40)
+    seen = False
+    for seed in range(50):
+        _, ev = run(cfg, seed=seed)
+        for e in of(ev, "ack_lost"):
+            later = [r for r in of(ev, "command_received", e.aircraft) if r.t > e.t]
+            if later:
+                assert later[0].detail == "duplicate"
+                assert of(ev, "ack_sent", e.aircraft)[-1].detail == "duplicate"
+                seen = True
+    assert seen
+
+
+def test_event_is_an_immutable_record():
+    e = Event(1.0, 2, "ack_sent", "")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        e.t = 2.0
+
+
+@pytest.mark.parametrize("change, key", [
+    (dict(loss_probability=1.0), "loss_probability"),
+    (dict(loss_probability=float("nan")), "loss_probability"),
+    (dict(retransmit_interval_s=0.0), "retransmit_interval_s"),
+    (dict(max_retransmissions=-1), "max_retransmissions"),
+    (dict(max_retransmissions=1.5), "max_retransmissions"),
+    (dict(id_assignment_delay_s=-0.1), "id_assignment_delay_s"),
+])
+def test_bad_configuration_is_a_value_error_naming_the_key(change, key):
+    cfg = dataclasses.replace(GroundStationConfig(), **change)
+    with pytest.raises(ValueError, match=key):
+        GroundStation(cfg, 5, np.random.default_rng(0))
+
+
+def test_bad_fleet_size_or_rng_is_a_value_error():
+    with pytest.raises(ValueError, match="n = 0"):
+        GroundStation(GroundStationConfig(), 0, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="rng"):
+        GroundStation(GroundStationConfig(), 3, 42)

@@ -1,0 +1,267 @@
+"""Recorder and output files: exact column contract, round trip through pandas, identical
+bytes for identical input, atomic writes, separation metrics against brute force."""
+from __future__ import annotations
+
+import enum
+import itertools
+import json
+import math
+import os
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import assembly.recorder as recorder_mod
+from aircraft.state import S
+from assembly.recorder import (
+    EVENT_COLUMNS, TOPOLOGY_COLUMNS, TRAJECTORY_COLUMNS, Recorder, atomic_write_text, collisions,
+    min_separation, pair_min_separation, summary_text,
+)
+
+PHASES = ["assembly", "holding", "accompanying", "tight", "complete"]
+EXPECTED_TRAJECTORY = ("t, aircraft, phase, x, y, h, V, alpha, beta, p, q, r, phi, theta, psi, "
+                       "throttle, elevator, aileron, rudder, V_cmd, phi_cmd, theta_cmd, psi_cmd").split(", ")
+REL = 1e-9  # FLOAT_FORMAT keeps 10 significant digits
+
+
+def fake_run(n=4, T=37, seed=0, capacity=5):
+    """A recorder filled with seeded random steps (capacity small to force growth)."""
+    rng = np.random.default_rng(seed)
+    rec = Recorder(n, capacity)
+    data = dict(
+        t=np.arange(T) * 0.1,
+        phase=rng.integers(0, len(PHASES), size=(T, n)),
+        X=rng.normal(size=(T, n, 12)) * np.r_[[150, .1, .1, 1, 1, 1, 1, 1, 3, 5000, 5000, 3000]],
+        u=rng.normal(size=(T, n, 4)) * 0.1,
+        cmd=rng.normal(size=(T, n, 4)),
+        d=rng.random((T, n, n)) * 5000,
+        w=rng.random((T, n, n)),
+        g=rng.random((T, n, n)) < 0.4,
+    )
+    for k in range(T):
+        rec.record_step(data["t"][k], data["phase"][k], data["X"][k], data["u"][k], data["cmd"][k],
+                        data["d"][k], data["w"][k], data["g"][k])
+    rec.event(0.0, 0, "command_sent", "to all, with a comma")
+    rec.event(1.5, 3, "arrived", 'point "M3"')
+    return rec, data
+
+
+def test_arrays_grow_by_doubling_and_keep_every_step():
+    rec, data = fake_run(T=37, capacity=5)
+    assert rec.n_steps == 37
+    assert rec._cap == 40  # 5 -> 10 -> 20 -> 40
+    np.testing.assert_array_equal(rec.X, data["X"])
+    np.testing.assert_array_equal(rec.in_g1, data["g"])
+    np.testing.assert_array_equal(rec.t_s, data["t"])
+
+
+def test_column_names_are_exactly_the_contract(tmp_path):
+    rec, _ = fake_run()
+    rec.write(tmp_path, {"status": "completed"}, PHASES)
+    assert list(TRAJECTORY_COLUMNS) == EXPECTED_TRAJECTORY
+    assert (tmp_path / "trajectory.csv").read_text().splitlines()[0] == ",".join(EXPECTED_TRAJECTORY)
+    assert (tmp_path / "topology.csv").read_text().splitlines()[0] == "t,i,j,distance,weight,in_g1"
+    assert (tmp_path / "events.csv").read_text().splitlines()[0] == "t,aircraft,event,detail"
+    assert tuple(TOPOLOGY_COLUMNS) == ("t", "i", "j", "distance", "weight", "in_g1")
+    assert tuple(EVENT_COLUMNS) == ("t", "aircraft", "event", "detail")
+
+
+def test_trajectory_round_trip(tmp_path):
+    n, T = 4, 37
+    rec, data = fake_run(n, T)
+    rec.write(tmp_path, {}, PHASES)
+    df = pd.read_csv(tmp_path / "trajectory.csv")
+    assert len(df) == n * T
+    # row order: step-major, aircraft 1..N within a step
+    np.testing.assert_array_equal(df["aircraft"], np.tile(np.arange(1, n + 1), T))
+    np.testing.assert_allclose(df["t"], np.repeat(data["t"], n), rtol=REL, atol=1e-12)
+    assert list(df["phase"]) == [PHASES[k] for k in data["phase"].reshape(-1)]
+    for name in ("x", "y", "h", "V", "alpha", "beta", "p", "q", "r", "phi", "theta", "psi"):
+        np.testing.assert_allclose(df[name], data["X"][:, :, S[name]].reshape(-1), rtol=REL, atol=1e-12)
+    for c, name in enumerate(("throttle", "elevator", "aileron", "rudder")):
+        np.testing.assert_allclose(df[name], data["u"][:, :, c].reshape(-1), rtol=REL, atol=1e-12)
+    for c, name in enumerate(("V_cmd", "phi_cmd", "theta_cmd", "psi_cmd")):
+        np.testing.assert_allclose(df[name], data["cmd"][:, :, c].reshape(-1), rtol=REL, atol=1e-12)
+
+
+def test_topology_round_trip_every_ordered_pair(tmp_path):
+    n, T = 4, 37
+    rec, data = fake_run(n, T)
+    rec.write(tmp_path, {}, PHASES)
+    df = pd.read_csv(tmp_path / "topology.csv")
+    assert len(df) == T * n * (n - 1)
+    # brute-force second implementation of the expected rows
+    exp = [(data["t"][k], i + 1, j + 1, data["d"][k, i, j], data["w"][k, i, j], int(data["g"][k, i, j]))
+           for k in range(T) for i in range(n) for j in range(n) if i != j]
+    exp = np.array(exp)
+    np.testing.assert_allclose(df[["t", "distance", "weight"]].to_numpy(), exp[:, [0, 3, 4]], rtol=REL, atol=1e-12)
+    np.testing.assert_array_equal(df[["i", "j", "in_g1"]].to_numpy(), exp[:, [1, 2, 5]].astype(int))
+    assert df["in_g1"].isin([0, 1]).all()
+
+
+def test_events_round_trip_with_commas_and_quotes(tmp_path):
+    rec, _ = fake_run()
+    rec.write(tmp_path, {}, PHASES)
+    df = pd.read_csv(tmp_path / "events.csv", keep_default_na=False)
+    assert list(df["event"]) == ["command_sent", "arrived"]
+    assert list(df["detail"]) == ["to all, with a comma", 'point "M3"']
+    assert list(df["aircraft"]) == [0, 3]
+    np.testing.assert_allclose(df["t"], [0.0, 1.5])
+
+
+def test_same_input_gives_identical_bytes(tmp_path):
+    summary = {"status": "completed", "seed": 1, "min_separation_m": 123.456789012345,
+               "assignment": {1: 4, 2: 2}, "arr": np.array([1.0, np.nan]), "x": np.float64(0.1)}
+    for sub in ("a", "b"):
+        rec, _ = fake_run(seed=3)
+        rec.write(tmp_path / sub, summary, PHASES)
+    for name in ("trajectory.csv", "topology.csv", "events.csv", "summary.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    # different data -> different bytes (the check above is not vacuous)
+    rec, _ = fake_run(seed=4)
+    rec.write(tmp_path / "c", summary, PHASES)
+    assert (tmp_path / "a" / "trajectory.csv").read_bytes() != (tmp_path / "c" / "trajectory.csv").read_bytes()
+
+
+def test_summary_json_sorted_strict_and_typed(tmp_path):
+    rec, _ = fake_run()
+    summary = {"b": np.int64(3), "a": {2: 1.0, 1: np.float32(0.5)}, "nan": float("nan"),
+               "arr": np.arange(3), "t": (1, 2), "ok": np.bool_(True)}
+    rec.write(tmp_path, summary, PHASES)
+    text = (tmp_path / "summary.json").read_text()
+    assert text == summary_text(summary)
+    back = json.loads(text)  # strict JSON: NaN was written as null
+    assert back == {"a": {"1": 0.5, "2": 1.0}, "arr": [0, 1, 2], "b": 3, "nan": None, "ok": True, "t": [1, 2]}
+    assert list(back) == sorted(back)
+    with pytest.raises(ValueError, match="cannot be written as JSON"):
+        summary_text({"bad": object()})
+
+
+def test_atomic_write_leaves_no_partial_file_on_an_exception(tmp_path):
+    target = tmp_path / "trajectory.csv"
+
+    def chunks():
+        yield "header\n"
+        yield "row 1\n"
+        raise RuntimeError("simulated failure mid-write")
+
+    with pytest.raises(RuntimeError):
+        atomic_write_text(target, chunks())
+    assert not target.exists()
+    assert os.listdir(tmp_path) == []  # the temporary file was removed too
+    # an existing file is left untouched
+    target.write_text("previous complete file\n")
+    with pytest.raises(RuntimeError):
+        atomic_write_text(target, chunks())
+    assert target.read_text() == "previous complete file\n"
+    assert os.listdir(tmp_path) == ["trajectory.csv"]
+
+
+def test_recorder_write_is_atomic_when_formatting_fails_mid_file(tmp_path, monkeypatch):
+    rec, _ = fake_run(T=37)
+    rec.write(tmp_path, {"status": "first"}, PHASES)
+    before = (tmp_path / "topology.csv").read_bytes()
+    rec.record_step(99.0, np.zeros(4, int), np.ones((4, 12)), np.zeros((4, 4)), np.zeros((4, 4)),
+                    np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4), bool))
+    monkeypatch.setattr(recorder_mod, "_ROWS_PER_CHUNK", 50)  # several chunks per file
+    original = Recorder._topology_chunks
+
+    def failing(self):
+        for k, chunk in enumerate(original(self)):
+            if k == 2:
+                raise KeyboardInterrupt  # e.g. Ctrl-C while the file is half written
+            yield chunk
+
+    monkeypatch.setattr(Recorder, "_topology_chunks", failing)
+    with pytest.raises(KeyboardInterrupt):
+        rec.write(tmp_path, {"status": "second"}, PHASES)
+    assert (tmp_path / "topology.csv").read_bytes() == before
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+    # trajectory.csv (written before the failure) is complete: header + every row
+    df = pd.read_csv(tmp_path / "trajectory.csv")
+    assert len(df) == 4 * 38 and df["t"].iloc[-1] == 99.0
+
+
+def test_partial_record_writes_valid_files(tmp_path):
+    rec = Recorder(3, 8)
+    rec.write(tmp_path / "empty", {"status": "failed"}, PHASES)
+    df = pd.read_csv(tmp_path / "empty" / "trajectory.csv")
+    assert list(df.columns) == EXPECTED_TRAJECTORY and len(df) == 0
+    assert len(pd.read_csv(tmp_path / "empty" / "topology.csv")) == 0
+
+
+def test_record_step_checks_shapes_and_write_checks_phase_names(tmp_path):
+    rec = Recorder(3, 4)
+    good = [0.0, np.zeros(3, int), np.zeros((3, 12)), np.zeros((3, 4)), np.zeros((3, 4)),
+            np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3), bool)]
+    bad = list(good)
+    bad[5] = np.zeros(3)  # distance (N,) instead of (N, N): would broadcast silently
+    with pytest.raises(ValueError, match="distance"):
+        rec.record_step(*bad)
+    rec.record_step(*good)
+    good[1] = np.array([0, 7, 1])
+    rec.record_step(*good)
+    with pytest.raises(ValueError, match="phase index 7"):
+        rec.write(tmp_path, {}, PHASES)
+    rec.write(tmp_path, {}, {0: "a", 1: "b", 7: "seven"})  # a mapping works
+    assert list(pd.read_csv(tmp_path / "trajectory.csv")["phase"]) == ["a"] * 3 + ["a", "seven", "b"]
+
+    class Phase(enum.IntEnum):  # and an IntEnum class (str() of a member would be its number)
+        assembly = 0
+        holding = 1
+        tight = 7
+
+    rec.write(tmp_path, {}, Phase)
+    assert list(pd.read_csv(tmp_path / "trajectory.csv")["phase"]) == ["assembly"] * 4 + ["tight", "holding"]
+
+
+# ---------------------------------------------------------------------------- metrics
+def brute_distances(X):
+    T, n, _ = X.shape
+    d = np.zeros((T, n, n))
+    for k, i, j in itertools.product(range(T), range(n), range(n)):
+        d[k, i, j] = math.dist(X[k, i, S.x: S.h + 1], X[k, j, S.x: S.h + 1])
+    return d
+
+
+def test_separation_helpers_match_brute_force():
+    rng = np.random.default_rng(5)
+    T, n = 50, 5
+    X = np.zeros((T, n, 12))
+    X[:, :, S.x: S.h + 1] = rng.normal(size=(T, n, 3)) * 500
+    t = np.arange(T) * 0.1
+    d = brute_distances(X)
+    best = (math.inf, None, None)
+    pairs = {}
+    for k in range(T):
+        for i in range(n):
+            for j in range(i + 1, n):
+                if d[k, i, j] < best[0]:
+                    best = (d[k, i, j], f"{i + 1}-{j + 1}", t[k])
+                key = f"{i + 1}-{j + 1}"
+                pairs[key] = min(pairs.get(key, math.inf), d[k, i, j])
+    m, pair, tm = min_separation(t, X)
+    assert m == pytest.approx(best[0], rel=1e-12) and pair == best[1] and tm == best[2]
+    got = pair_min_separation(X)
+    assert list(got) == list(pairs)  # every pair i < j, in order
+    for key in pairs:
+        assert got[key] == pytest.approx(pairs[key], rel=1e-12)
+
+    z_min = 300.0
+    col = collisions(t, X, z_min)
+    exp_pairs = [k for k, v in pairs.items() if v < z_min]
+    assert [c["pair"] for c in col] == exp_pairs
+    for c in col:
+        i, j = (int(s) - 1 for s in c["pair"].split("-"))
+        close = np.flatnonzero(d[:, i, j] < z_min)
+        assert c["first_t_s"] == t[close[0]]
+        assert c["min_distance_m"] == pytest.approx(d[:, i, j].min(), rel=1e-12)
+        assert c["duration_s"] == pytest.approx(close.size * 0.1)
+    assert collisions(t, X, 0.0) == []
+
+
+def test_recorder_metric_methods_use_the_recorded_states():
+    rec, data = fake_run(n=3, T=20)
+    assert rec.min_separation() == min_separation(data["t"], data["X"])
+    assert rec.pair_min_separation() == pair_min_separation(data["X"])
