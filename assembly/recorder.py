@@ -135,9 +135,13 @@ class Recorder:
         self._events.append((float(t), int(aircraft), str(event), str(detail)))
 
     def events_from(self, events: Iterable) -> None:
-        """Log objects with ``t, aircraft, event, detail`` attributes (e.g. ground-station events)."""
+        """Log events: objects with ``t, aircraft, event, detail`` attributes (ground-station
+        events) or ``(t, aircraft, event, detail)`` tuples (phase and topology events)."""
         for e in events:
-            self.event(e.t, e.aircraft, e.event, e.detail)
+            if isinstance(e, tuple):
+                self.event(*e)
+            else:
+                self.event(e.t, e.aircraft, e.event, e.detail)
 
     # ------------------------------------------------------------------ views
     @property

@@ -142,7 +142,7 @@ class Scenario:
     topology: Any  # assembly.topology.TopologyParams
     apf: Any  # assembly.apf.ApfParams
     path_following: Any  # assembly.path_following.PathFollowerGains
-    extra: dict  # sections for other layers (eso, disturbance, inner_loop), validated by them
+    extra: dict  # [disturbance] and [inner_loop] tables, validated where they are built
 
     @property
     def n(self) -> int:
@@ -295,7 +295,7 @@ def resolve_path(name_or_path: str | Path) -> Path:
 
 SECTIONS = ("scenario", "rates", "aircraft", "speeds", "ground_station", "formation", "phases",
             "allocation", "dubins", "topology", "gains", "apf", "path_following",
-            "eso", "disturbance", "inner_loop")
+            "disturbance", "inner_loop")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -432,7 +432,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
     apf = build_dataclass(ApfParams, doc.get("apf", {}), "apf", path)
     path_following = build_dataclass(PathFollowerGains, doc.get("path_following", {}), "path_following", path)
-    extra = {k: dict(doc.get(k, {})) for k in ("eso", "disturbance", "inner_loop")}
+    extra = {k: dict(doc.get(k, {})) for k in ("disturbance", "inner_loop")}
 
     sc = Scenario(name=name, path=path, description=description, duration_s=duration_s, seed=seed,
                   rates=rates, aircraft=aircraft, speeds=speeds, ground_station=ground,

@@ -1,0 +1,333 @@
+"""The assembly mission: ground station -> allocation -> phases, on one shared clock.
+
+The loop is the guidance chain of the paper (Figure 5), run at three integer rates:
+
+    guidance step (10 Hz):  ground station, allocation, topology (Section 3.1),
+                            potential field (3.2), phase laws (3.3-3.5) -> commands
+    control step  (40 Hz):  rate-sensor disturbance, ESO + backstepping (2.2) -> surfaces, throttle
+    FDM step     (120 Hz):  JSBSim or the analytic eq. (1), all aircraft in lockstep
+
+Time is always ``tick * dt`` from the FDM's integer tick counter. State lives in the FDM,
+the inner loop (observer and filters), the guidance (phase machine, follower) and the
+ground station; everything else is a pure function of arrays.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from aircraft.disturbance import DisturbanceConfig, equivalent_moment_nm
+from aircraft.dynamics import euler_rate_matrix
+from aircraft.fdm import FDMError, make_fdm
+from aircraft.inner_loop import InnerLoop, InnerLoopGains
+from aircraft.params import load_aircraft
+from aircraft.state import ATTITUDE, RATES, S
+from assembly import apf, consensus, topology
+from assembly.allocation import allocate_optimal, allocate_paper
+from assembly.dubins import planning_radius_m
+from assembly.formation import assembly_points
+from assembly.ground_station import GroundStation
+from assembly.guidance import FleetGuidance
+from assembly.phases import Phase
+from assembly.recorder import Recorder
+from assembly.scenario import Scenario, ScenarioError, build_dataclass
+
+ESO_TRANSIENT_S = 20.0  # choice: ESO errors are summarised after this start-up transient
+FINAL_WINDOW_S = 10.0  # choice: "final" formation figures are averaged over the last 10 s
+LINK_THRESHOLD = 0.5  # a G2 link counts as "made" above this weight (f(0.6 R_c) = 0.5)
+ORIGIN_LAT_DEG = 40.0  # the local frame's geodetic origin (JSBSim and the ACMI file)
+ORIGIN_LON_DEG = 0.0
+
+
+@dataclass(frozen=True)
+class MissionOptions:
+    """What the command line can change on top of a scenario."""
+
+    fdm: str = "jsbsim"
+    duration_s: float = 900.0
+    seed: int = 0
+    topology: str = "variable"  # or "static": G1 only (the ablation)
+    disturbance: bool = True
+    eso: bool = True
+    plots: bool = True
+
+
+class Mission:
+    """One run of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : MissionOptions
+    fdm_factory : callable, optional
+        ``fdm_factory(kind, n, dt_s, aero_scale)`` -> FleetFDM; default
+        :func:`aircraft.fdm.make_fdm` (tests pass a wrapper to force a failure).
+    """
+
+    def __init__(self, scenario: Scenario, options: MissionOptions,
+                 fdm_factory: Callable | None = None):
+        if options.topology not in ("variable", "static"):
+            raise ValueError(f"topology {options.topology!r}: expected 'variable' or 'static'")
+        self.sc = scenario
+        self.opt = options
+        sc = scenario
+        n = sc.n
+        self.n = n
+        self.params = load_aircraft(sc.aircraft.model)
+        self.disturbance = (build_dataclass(DisturbanceConfig, sc.extra.get("disturbance", {}), "disturbance", sc.path)
+                            if options.disturbance else DisturbanceConfig.off())
+        self.gains = build_dataclass(InnerLoopGains, sc.extra.get("inner_loop", {}), "inner_loop", sc.path)
+        r = sc.rates
+        self.dt_fdm = r.fdm_dt_s
+        self.fdm_per_control = r.fdm_per_control
+        self.control_per_guidance = r.control_per_guidance
+        self.dt_control = self.dt_fdm * self.fdm_per_control
+        factory = fdm_factory or make_fdm
+        self.fdm = factory(options.fdm, n, self.dt_fdm, aero_scale=self.disturbance.aero_scale)
+        self.kinematic_w1 = bool(getattr(self.fdm, "supports_kinematic_disturbance", False))
+        self.inner = InnerLoop(n, self.params, self.dt_control, gains=self.gains, use_eso=options.eso)
+        self.guidance = FleetGuidance(sc)
+        self.rng = np.random.default_rng(options.seed)
+        self.ground = GroundStation(sc.ground_station, n, self.rng)
+        self.g1 = sc.g1_matrix()
+        self.variable = options.topology == "variable"
+        self.recorder = Recorder(n, int(options.duration_s * r.guidance_hz) + 2)
+        self.allocation = None
+        self.points_m = None
+        self.trim_controls = None
+        self.theta_trim = None
+
+    # ------------------------------------------------------------------ set-up
+    def _start(self) -> None:
+        sc = self.sc
+        pos, yaw, V = sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps
+        self.trim_controls = self.fdm.reset(V, pos[:, 2], yaw, pos[:, 0], pos[:, 1])
+        X = self.fdm.state()
+        self.theta_trim = X[:, S.theta].copy()
+        self.inner.reset(self._measure(X, 0.0), self.trim_controls)
+
+    def _measure(self, X: np.ndarray, t: float) -> np.ndarray:
+        """What the controller sees: exact attitude, rate sensors with their disturbance (Section 4)."""
+        Xm = X.copy()
+        Xm[:, RATES] += self.disturbance.rate_sensor_rps(t)
+        return Xm
+
+    def _allocate(self, t: float, X: np.ndarray) -> list:
+        """Assembly points from M0 and the loose offsets, allocation, Dubins paths (Section 3.3)."""
+        sc, f = self.sc, self.sc.formation
+        self.points_m = assembly_points(f.reference_point_m, f.loose_offsets_m, f.heading_rad, self.n)
+        pos = X[:, [S.x, S.y, S.h]]
+        radius = planning_radius_m(sc.dubins.bank_limit_rad)
+        allocate = allocate_paper if sc.allocation.method == "paper" else allocate_optimal
+        res = allocate(pos, X[:, S.psi], self.points_m, f.heading_rad, radius,
+                       sc.dubins.max_climb_angle_rad, dict(sc.allocation.fixed))
+        self.allocation = res
+        events = [(t, 0, "allocation", f"{res.method}: " + ", ".join(f"U{a}->M{p}" for a, p in res.as_dict().items()))]
+        events += [(t, 0, "allocation_change", c) for c in res.changes]
+        for i, path in enumerate(res.paths):
+            events.append((t, i + 1, "path_planned", f"{path.word} {path.length:.0f} m to M{res.assignment[i] + 1}"))
+        for i, j, c in res.exempt_crossings:
+            events.append((t, 0, "paths_cross", f"U{i + 1} and U{j + 1} (fixed) at x = {c.x_m:.0f} m, y = {c.y_m:.0f} m"))
+        events += self.guidance.start_assembly(t, res.paths)
+        return events
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, out_dir: Path | str, progress: Callable | None = None) -> dict:
+        """Fly the mission, write every output into ``out_dir`` and return the summary.
+
+        Whatever stops the run (completion, Ctrl-C, an FDM failure, the ground station giving
+        up), everything recorded so far is written and the summary says why it stopped.
+        """
+        out_dir = Path(out_dir)
+        wall0 = time.perf_counter()
+        status, reason, fault = "completed", "", {}
+        self._eso_sq = np.zeros(6)
+        self._eso_count = 0
+        self._links = np.zeros((self.n, self.n), dtype=bool)
+        self._apf_active = np.zeros(self.n, dtype=bool)
+        t = 0.0
+        try:
+            self._start()
+            n_steps = int(round(self.opt.duration_s * self.sc.rates.guidance_hz))
+            for _ in range(n_steps):
+                t = self.fdm.time_s
+                if self._guidance_step(t):
+                    status, reason = "failed", self.ground.detail
+                    break
+                if progress is not None:
+                    progress(t, Phase(self.guidance.machine.fleet_phase).name.lower())
+            else:
+                t = self.fdm.time_s
+                if self.guidance.machine.fleet_phase < Phase.COMPLETE:
+                    status = "failed"
+                    reason = (f"the formation did not complete within {self.opt.duration_s:.0f} s "
+                              f"(fleet phase {self.guidance.machine.fleet_phase.name})")
+        except KeyboardInterrupt:
+            status, reason = "interrupted", f"interrupted by the user at t = {self.fdm.time_s:.2f} s"
+        except FDMError as exc:
+            status, reason = "diverged", str(exc)
+            fault = {"diverged_aircraft": exc.aircraft, "diverged_t_s": exc.t_s}
+            self.recorder.event(exc.t_s if exc.t_s is not None else t, exc.aircraft or 0, "fault", str(exc))
+        wall = time.perf_counter() - wall0
+        summary = self._summary(status, reason, fault, wall)
+        summary["out_dir"] = str(out_dir)
+        self._write(out_dir, summary)
+        return summary
+
+    def _guidance_step(self, t: float) -> bool:
+        """One guidance step and the control/FDM steps under it; True if the run must stop."""
+        X = self.fdm.state()
+        events = []
+        if not self.ground.ready:
+            events += self.ground.update(t)
+            if self.ground.failed:
+                self.recorder.events_from(events)
+                return True
+            if self.ground.ready:
+                events += self._allocate(t, X)
+        pos = X[:, [S.x, S.y, S.h]]
+        topo = topology.adjacency(pos, self.g1, self.sc.topology, variable=self.variable)
+        A = topo.A
+        # Who repels whom (Section 3.2): only aircraft that know each other's position.
+        F = apf.repulsive_force(pos, A, self.sc.apf, distances_m=topo.distances_m)
+        out = self.guidance.step(t, X, A, F, theta_trim_rad=self.theta_trim)
+        events += out.events
+        events += self._topology_events(t, topo, F)
+        cmd = out.cmd
+        self.recorder.record_step(t, self.guidance.phase, X, self._controls_now(), cmd,
+                                  topo.distances_m, A, topo.A1 != 0)
+        self.recorder.events_from(events)
+        for _ in range(self.control_per_guidance):
+            self._control_step(cmd)
+        return False
+
+    def _controls_now(self) -> np.ndarray:
+        u = np.empty((self.n, 4))
+        u[:, 0] = self.inner.throttle if hasattr(self.inner, "throttle") else self.inner._throttle
+        u[:, 1:] = self.fdm.surfaces_rad()
+        return u
+
+    def _control_step(self, cmd: np.ndarray) -> None:
+        t = self.fdm.time_s
+        X = self.fdm.state()
+        d = self.disturbance
+        w1 = np.broadcast_to(d.w1_rps(t), (self.n, 3))
+        # w1 is held over the control interval (it changes at 1.5 rad/s, far below 40 Hz).
+        if self.kinematic_w1:
+            self.fdm.set_kinematic_disturbance(w1)
+        elif d.w1_on:
+            self.fdm.set_disturbance_moment(equivalent_moment_nm(w1, X[:, S.phi], X[:, S.theta],
+                                                                 self.params.inertia_kgm2))
+        Xm = self._measure(X, t)
+        U = self.inner.update(t, Xm, cmd, check=False)
+        self.fdm.step(U, self.fdm_per_control)
+        if t >= ESO_TRANSIENT_S:
+            # ESO error on w1 as the observer sees it (the rate-sensor disturbance leaks into it).
+            gx = euler_rate_matrix(X[:, S.phi], X[:, S.theta])
+            w1_seen = (w1 if self.kinematic_w1 else 0.0) - np.einsum("nij,j->ni", gx, d.rate_sensor_rps(t))
+            e = self.inner.w1_hat - w1_seen
+            self._eso_sq[:3] += np.sum(e * e, axis=0)
+            self._eso_count += self.n
+
+    def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
+        """Links of G2 made and lost (weight crossing LINK_THRESHOLD), potential field on/off."""
+        events = []
+        linked = (topo.A2 > LINK_THRESHOLD)
+        linked = linked | linked.T
+        changed = np.argwhere(np.triu(linked != self._links, 1))
+        for i, j in changed:
+            what = "link_made" if linked[i, j] else "link_lost"
+            events.append((t, 0, what, f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
+                                       f"at {topo.distances_m[i, j]:.0f} m"))
+        self._links = linked
+        active = np.any(F != 0.0, axis=1)
+        for i in np.flatnonzero(active != self._apf_active):
+            events.append((t, int(i) + 1, "apf_on" if active[i] else "apf_off",
+                           f"|F| = {np.linalg.norm(F[i]):.1f} m/s"))
+        self._apf_active = active
+        return events
+
+    # ------------------------------------------------------------------ results
+    def _summary(self, status: str, reason: str, fault: dict, wall_s: float) -> dict:
+        rec, sc, n = self.recorder, self.sc, self.n
+        sim_t = float(self.fdm.time_s)
+        mach = self.guidance.machine
+        s = {"status": status, "reason": reason, "fdm": self.opt.fdm, "scenario": sc.name,
+             "seed": int(self.opt.seed), "topology": self.opt.topology, "disturbance": self.opt.disturbance,
+             "eso": self.opt.eso, "n_aircraft": n, "sim_time_s": sim_t, "wall_time_s": wall_s,
+             "realtime_factor": sim_t / wall_s if wall_s > 0 else None}
+        s.update(fault)
+        s["ground_station"] = {"status": self.ground.status, "retransmissions": int(self.ground.retransmissions),
+                               "ack_time_s": {str(i + 1): _num(v) for i, v in enumerate(self.ground.ack_time_s)}}
+        s["assignment"] = ({str(a): p for a, p in self.allocation.as_dict().items()} if self.allocation else {})
+        s["arrival_times_s"] = {str(i + 1): _num(v) for i, v in enumerate(mach.arrival_time_s)}
+        s["phase_start_s"] = {name.lower(): _num(mach.fleet_phase_start_s.get(p))
+                              for name, p in (("POINT_ASSEMBLY", Phase.POINT_ASSEMBLY),
+                                              ("ACCOMPANYING", Phase.ACCOMPANYING),
+                                              ("TIGHT", Phase.TIGHT), ("COMPLETE", Phase.COMPLETE))}
+        z_min = float(sc.apf.z_min_m)
+        if rec.n_steps:
+            d, pair, tt = rec.min_separation()
+            s.update(min_separation_m=d, min_separation_pair=pair, min_separation_t=tt)
+            s["pair_min_separation_m"] = rec.pair_min_separation()
+            s["collisions"] = rec.collisions(z_min)
+            w = rec.weight
+            dist = rec.distance
+            s["pair_2_3"] = {"min_distance_m": float(dist[:, 1, 2].min()),
+                             "max_weight": float(np.maximum(w[:, 1, 2], w[:, 2, 1]).max()),
+                             "in_g1": bool(rec.in_g1[0, 1, 2] or rec.in_g1[0, 2, 1])} if n >= 3 else {}
+            s.update(self._final_metrics())
+        else:
+            s.update(min_separation_m=None, min_separation_pair=None, min_separation_t=None,
+                     pair_min_separation_m={}, collisions=[])
+        s["eso_rms_error"] = ({"w1_rps": float(np.sqrt(self._eso_sq[:3].sum() / (3 * self._eso_count)))}
+                              if self._eso_count else None)
+        return s
+
+    def _final_metrics(self) -> dict:
+        rec, f = self.recorder, self.sc.formation
+        t = rec.t_s
+        sel = t >= t[-1] - FINAL_WINDOW_S
+        X = rec.X[sel]
+        errs, vs, att = [], [], []
+        for Xk in X:
+            rms, _ = consensus.formation_error(Xk, f.tight_offsets_m, f.track_point_a_m, f.track_point_b_m)
+            errs.append(rms)
+            vs.append(np.ptp(Xk[:, S.V]))
+            a = Xk[:, ATTITUDE]
+            att.append(float(np.max(np.abs(consensus.wrap_pi(a - a.mean(axis=0))))))
+        return {"final_formation_rms_error_m": float(np.mean(errs)), "final_speed_spread_mps": float(np.mean(vs)),
+                "final_attitude_spread_rad": float(np.mean(att))}
+
+    def _write(self, out_dir: Path, summary: dict) -> None:
+        from assembly.acmi import write_acmi
+
+        out_dir.mkdir(parents=True, exist_ok=True)
+        rec = self.recorder
+        rec.write(out_dir, summary, Phase)
+        if rec.n_steps:
+            write_acmi(out_dir / "assembly.acmi", rec.t_s, rec.X, ORIGIN_LAT_DEG, ORIGIN_LON_DEG,
+                       names=[f"U{i + 1}" for i in range(self.n)])
+        if self.opt.plots and rec.n_steps > 1:
+            from assembly.figures import make_figures
+
+            mach = self.guidance.machine
+            phase_times = {p.name.lower(): v for p, v in mach.fleet_phase_start_s.items()}
+            make_figures(out_dir, rec.t_s, rec.X, rec.distance, rec.weight, g1_edges=self.sc.g1_edges,
+                         comm_radius_m=self.sc.topology.comm_radius_m, c0=self.sc.topology.c0,
+                         h=self.sc.topology.h, z_min_m=self.sc.apf.z_min_m, phase_times_s=phase_times,
+                         dubins_paths=self.allocation.paths if self.allocation else None,
+                         assembly_points_m=self.points_m)
+
+
+def _num(v):
+    """A float for JSON, None for NaN/None."""
+    if v is None:
+        return None
+    v = float(v)
+    return None if math.isnan(v) else v

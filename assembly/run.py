@@ -1,0 +1,144 @@
+"""``python -m assembly.run``: fly the paper's collaborative assembly end to end.
+
+Examples
+--------
+    python -m assembly.run --fdm jsbsim               # the paper scenario on JSBSim
+    python -m assembly.run --fdm analytic --out runs/a --seed 3
+    python -m assembly.run --topology static          # ablation: G1 only, no G2 links
+
+Exit status: 0 when the run ends "completed"; 1 when it ends "interrupted", "diverged"
+or "failed" (every file recorded so far is still written); 2 for a user's mistake (bad
+argument or scenario), with one line on stderr and no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from assembly.scenario import ScenarioError, load_scenario
+
+
+class UsageError(ValueError):
+    """A command-line argument is invalid."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m assembly.run", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--fdm", choices=("jsbsim", "analytic"), default="jsbsim",
+                   help="flight-dynamics backend (default: jsbsim)")
+    p.add_argument("--scenario", default="paper", help="scenario name in data/scenarios or a TOML path (default: paper)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time, s (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None, help="random seed for message loss (default: the scenario's)")
+    p.add_argument("--topology", choices=("variable", "static"), default=None,
+                   help="variable: G1 + distance-based G2 (paper); static: G1 only (ablation)")
+    p.add_argument("--no-disturbance", action="store_true", help="switch off every Section-4 disturbance")
+    p.add_argument("--no-eso", action="store_true", help="plain backstepping: no ESO compensation")
+    p.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary screen")
+    return p
+
+
+def default_out_dir(scenario: str, fdm: str) -> Path:
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{stamp}-{Path(scenario).stem}-{fdm}"
+    out, k = base, 1
+    while out.exists():
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr for the simulated time (redrawn at most 10 times/s)."""
+
+    def __init__(self, total_s: float, stream=sys.stderr, width: int = 30):
+        self.total_s, self.stream, self.width = total_s, stream, width
+        self._last = 0.0
+        self._t0 = time.perf_counter()
+
+    def __call__(self, t_s: float, phase: str) -> None:
+        now = time.perf_counter()
+        if now - self._last < 0.1 and t_s < self.total_s:
+            return
+        self._last = now
+        frac = min(1.0, t_s / self.total_s) if self.total_s > 0 else 1.0
+        fill = int(round(frac * self.width))
+        rate = t_s / max(now - self._t0, 1e-9)
+        self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {t_s:7.1f}/{self.total_s:.0f} s "
+                          f"{rate:6.0f}x  {phase:<14}")
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def summary_screen(summary: dict) -> str:
+    """The one-screen human summary printed at the end of a run."""
+    lines = [f"status            {summary['status']}" + (f"  ({summary['reason']})" if summary.get("reason") else ""),
+             f"fdm / scenario    {summary['fdm']} / {summary['scenario']}   seed {summary['seed']}",
+             f"sim / wall time   {summary['sim_time_s']:.1f} s / {summary['wall_time_s']:.1f} s"
+             f"  ({summary['realtime_factor']:.0f}x real time)"]
+    if summary.get("assignment"):
+        lines.append("assignment        " + ", ".join(f"U{k}->M{v}" for k, v in summary["assignment"].items()))
+    arr = summary.get("arrival_times_s") or {}
+    if arr:
+        lines.append("arrivals (s)      " + ", ".join(f"U{k} {v:.1f}" if v is not None else f"U{k} -"
+                                                 for k, v in arr.items()))
+    ps = summary.get("phase_start_s") or {}
+    lines.append("phase starts (s)  " + ", ".join(f"{k} {v:.1f}" if v is not None else f"{k} -" for k, v in ps.items()))
+    if summary.get("min_separation_m") is not None:
+        lines.append(f"min separation    {summary['min_separation_m']:.1f} m  (pair {summary['min_separation_pair']}"
+                     f" at t = {summary['min_separation_t']:.1f} s); collisions: {len(summary.get('collisions', []))}")
+    for key, label, unit in (("final_formation_rms_error_m", "formation RMS err", "m"),
+                             ("final_speed_spread_mps", "speed spread", "m/s"),
+                             ("final_attitude_spread_rad", "attitude spread", "rad")):
+        if summary.get(key) is not None:
+            lines.append(f"{label:<18}{summary[key]:.3f} {unit}")
+    lines.append(f"outputs           {summary.get('out_dir', '')}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.duration is not None and not (args.duration > 0):
+            raise UsageError(f"--duration {args.duration}: expected a simulated time > 0 s")
+        if args.seed is not None and args.seed < 0:
+            raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
+        scenario = load_scenario(args.scenario)
+        from assembly.mission import Mission, MissionOptions
+
+        options = MissionOptions(
+            fdm=args.fdm,
+            duration_s=args.duration if args.duration is not None else scenario.duration_s,
+            seed=args.seed if args.seed is not None else scenario.seed,
+            topology=args.topology or scenario.topology_mode,
+            disturbance=not args.no_disturbance,
+            eso=not args.no_eso,
+            plots=not args.no_plots,
+        )
+        out_dir = args.out if args.out is not None else default_out_dir(args.scenario, args.fdm)
+        mission = Mission(scenario, options)
+    except (ScenarioError, UsageError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    progress = None if args.quiet else ProgressBar(options.duration_s)
+    try:
+        summary = mission.run(out_dir, progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    if not args.quiet:
+        print(summary_screen(summary))
+    return 0 if summary["status"] == "completed" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
