@@ -1,0 +1,156 @@
+"""Artificial potential field for collision avoidance (Section 3.2).
+
+Potential of a pair at distance z (m), for z in (z_min, z_max], zero beyond z_max::
+
+    Phi0(z) = b / (exp(z/c) - exp(z_min/c))           (-> +inf as z -> z_min+)
+    g(z)    = -dPhi0/dz = (b/c) exp(z/c) / (exp(z/c) - exp(z_min/c))^2
+    Phi(z)  = Phi0(z) - Phi0(z_max) - g(z_max) (z_max - z)
+
+The two subtracted terms make both Phi and the force continuous at z_max (the paper's
+Phi0 jumps to 0 there); Phi stays non-negative and decreasing on (z_min, z_max]. The
+force on aircraft i from j is ``f_ij = (g(z) - g(z_max)) (p_i - p_j) / z`` (away from j),
+``F_i = sum_j mask_ij f_ij``, and the commands are V_g1 = |F_i|, psi_g1 = atan2(F_y, F_x),
+theta_g1 = atan2(F_z, |F_xy|) (Section 3.2).
+
+Because the paper turns |F| into a speed command, F is a velocity in m/s and b has units
+m^2/s. Recommended use in the mission: add F to the path-following velocity vector
+(:func:`blend_velocity`), which leaves the path commands unchanged wherever F = 0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from assembly.topology import pairwise_distances
+
+
+@dataclass(frozen=True)
+class ApfParams:
+    """Potential-field parameters (choices: the paper gives none).
+
+    Defaults: z_min = 150 m, the collision radius (two A4 wingspans 8.4 m are far inside it;
+    it leaves ~1.5 s at a 100 m/s closing speed). z_max = 800 m: below every desired
+    spacing of the tight formation (nearest neighbours 919 m for the offsets (0,0,0),
+    (-650, +-650, 100), (-1300, +-1300, 100)) and of the loose one (2121 m), and <= R_c =
+    1800 m so a pair always communicates before it repels. c = 200 m sets the decay
+    length and b = 4e4 m^2/s the scale, so |f| is about 1500 m/s at 200 m, 150 m/s at
+    300 m, 50 m/s at 400 m, 8 m/s at 600 m and 0 at 800 m: a velocity correction comparable
+    to the 130-170 m/s flight speed where a collision is near, negligible far out.
+    """
+
+    b: float = 4.0e4  # m^2/s
+    c_m: float = 200.0
+    z_min_m: float = 150.0
+    z_max_m: float = 800.0
+
+    def __post_init__(self):
+        for name in ("b", "c_m", "z_min_m", "z_max_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"ApfParams.{name} = {v!r}; expected a finite number > 0")
+        if not self.z_min_m < self.z_max_m:
+            raise ValueError(f"ApfParams.z_max_m = {self.z_max_m!r}; expected z_max_m > z_min_m = {self.z_min_m!r}")
+
+
+def _g(z, p: ApfParams):
+    """-dPhi0/dz for z > z_min (float array)."""
+    ez = np.exp((z - p.z_min_m) / p.c_m)  # exp(z/c) / exp(z_min/c), scaled to avoid overflow
+    return (p.b / p.c_m) * np.exp(-p.z_min_m / p.c_m) * ez / (ez - 1.0) ** 2
+
+
+def potential(z_m, params: ApfParams) -> np.ndarray:
+    """Phi(z) in the units of b (m^2/s): +inf for z <= z_min, 0 for z > z_max."""
+    p = params
+    z = np.asarray(z_m, dtype=float)
+    inside = (z > p.z_min_m) & (z <= p.z_max_m)
+    zi = np.where(inside, z, p.z_max_m)
+    ez = np.exp((zi - p.z_min_m) / p.c_m)
+    ezm = np.exp((p.z_max_m - p.z_min_m) / p.c_m)
+    scale = p.b * math.exp(-p.z_min_m / p.c_m)
+    phi = scale / (ez - 1.0) - scale / (ezm - 1.0) - _g(p.z_max_m, p) * (p.z_max_m - zi)
+    return np.where(z <= p.z_min_m, np.inf, np.where(inside, phi, 0.0))
+
+
+def force_magnitude(z_m, params: ApfParams) -> np.ndarray:
+    """-dPhi/dz (m/s): ``g(z) - g(z_max)`` inside (z_min, z_max], 0 beyond, +inf at or below z_min."""
+    p = params
+    z = np.asarray(z_m, dtype=float)
+    inside = (z > p.z_min_m) & (z <= p.z_max_m)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        g = _g(np.where(inside, z, p.z_max_m), p) - _g(p.z_max_m, p)
+    return np.where(z <= p.z_min_m, np.inf, np.where(inside, g, 0.0))
+
+
+def repulsive_force(positions_m: np.ndarray, mask: np.ndarray, params: ApfParams,
+                    distances_m: np.ndarray | None = None, max_force_mps: float = 1.0e4) -> np.ndarray:
+    """Resultant repulsion F_i (m/s) on each aircraft (Section 3.2).
+
+    Parameters
+    ----------
+    positions_m : (N, 3) array, x north, y east, h up (m)
+    mask : (N, N) array
+        Nonzero where aircraft i knows j's position, so j can repel i: with the variable
+        topology pass ``Topology.A`` (every pair within R_c, and G1 links); with a static
+        topology pass ``A1`` (G1 neighbours only: pairs that do not communicate do not repel,
+        the failure the paper's variable topology fixes).
+    params : ApfParams
+    distances_m : (N, N) array, optional, precomputed pairwise distances
+    max_force_mps : float
+        Per-pair magnitude cap, so that a pair at or inside z_min (where Phi is infinite)
+        yields a large finite push instead of inf/NaN.
+
+    Returns
+    -------
+    (N, 3) array F, ``F[i] = sum_j mask[i, j] f_ij``, f_ij pointing from j to i.
+    """
+    p = np.asarray(positions_m, dtype=float)
+    diff = p[:, None, :] - p[None, :, :]  # p_i - p_j
+    z = pairwise_distances(p) if distances_m is None else np.asarray(distances_m, dtype=float)
+    m = np.asarray(mask) != 0
+    active = m & (z <= params.z_max_m)
+    np.fill_diagonal(active, False)
+    if not active.any():
+        return np.zeros_like(p)
+    mag = np.where(active, np.minimum(force_magnitude(np.where(active, z, params.z_max_m), params), max_force_mps), 0.0)
+    # coincident aircraft: no direction; push along +x for the lower index (deterministic)
+    zs = np.where(z > 0.0, z, 1.0)
+    unit = diff / zs[..., None]
+    same = active & (z <= 0.0)
+    if same.any():
+        i, j = np.nonzero(same)
+        unit[i, j] = np.where((i < j)[:, None], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+    return np.einsum("ij,ijk->ik", mag, unit)
+
+
+class ForceCommand(NamedTuple):
+    """Commands from the repulsion (Section 3.2), each (N,)."""
+
+    speed_mps: np.ndarray  # V_g1 = |F|
+    heading_rad: np.ndarray  # psi_g1 = atan2(F_y, F_x); 0 where F = 0
+    pitch_rad: np.ndarray  # theta_g1 = atan2(F_z, |F_xy|); 0 where F = 0
+
+
+def commands_from_force(F: np.ndarray) -> ForceCommand:
+    """V_g1, psi_g1, theta_g1 from the resultant force F (N, 3) (Section 3.2).
+
+    The paper's arctan of ratios is read as atan2 so that the heading covers all four
+    quadrants; psi is from +x (north) towards +y (east).
+    """
+    F = np.asarray(F, dtype=float)
+    hxy = np.hypot(F[:, 0], F[:, 1])
+    return ForceCommand(np.sqrt(hxy ** 2 + F[:, 2] ** 2), np.arctan2(F[:, 1], F[:, 0]), np.arctan2(F[:, 2], hxy))
+
+
+def blend_velocity(speed_mps, heading_rad, flight_path_rad, F: np.ndarray) -> ForceCommand:
+    """Add the repulsion F (m/s) to the velocity vector (V, psi, gamma): returns (V', psi', gamma').
+
+    Where F = 0 the commands come back unchanged; the caller clips V' to [V_min, V_max].
+    """
+    V = np.asarray(speed_mps, dtype=float)
+    psi = np.asarray(heading_rad, dtype=float)
+    gam = np.asarray(flight_path_rad, dtype=float)
+    v = np.stack([V * np.cos(gam) * np.cos(psi), V * np.cos(gam) * np.sin(psi), V * np.sin(gam)], axis=-1)
+    return commands_from_force(v + np.asarray(F, dtype=float))

@@ -1,0 +1,194 @@
+"""Path following: Dubins paths -> inner-loop commands (heading / bank, flight path / altitude).
+
+The lateral law is the vector-field path follower of Nelson, Barber, McLain & Beard
+(IEEE T-RO 2007) with curvature feed-forward: with the signed cross-track error e (m,
+positive when the aircraft is to the RIGHT of the path, i.e. starboard of its tangent),
+
+    psi_c   = psi_path - chi_inf * (2/pi) * atan(k_e * e)        (heading command)
+    psidot  = V * kappa_path + k_psi * wrap(psi_c - psi)          (desired turn rate)
+    phi_c   = atan(V * psidot / g), clipped to +-bank_limit       (coordinated-turn bank)
+
+kappa_path = +1/R on R arcs (psi increasing, bank > 0), -1/R on L arcs. Linearised about the
+path, e'' + k_psi e' + k_psi chi_inf (2/pi) k_e V e = 0: with the defaults (k_psi = 0.5 1/s,
+chi_inf = 60 deg, k_e = 2e-3 1/m) the natural frequency is 0.31 rad/s with damping 0.8 at
+150 m/s (0.29 / 0.83 at 130, 0.33 / 0.76 at 170 m/s). Vertical: flight-path angle command
+``gamma_c = gamma_path + (h_path - h) / (V tau_h)``, clipped.
+
+Per-step cost: the paths are sampled once (:func:`build_tracks`) into padded (N, M) arrays;
+each call searches a window of samples around the previous arc length, all aircraft at once.
+Past its end a path continues straight along its final heading (the loose formation flies on).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from aircraft.units import DEG_TO_RAD, G0_MPS2
+from assembly.dubins import DubinsPath, wrap_angle
+
+_FAR_M = 1.0e6  # length of the straight continuation appended after each path
+
+
+@dataclass(frozen=True)
+class PathFollowerGains:
+    """Gains of the vector-field follower (choices; see the module docstring)."""
+
+    cross_track_gain_per_m: float = 2.0e-3  # k_e
+    approach_angle_rad: float = 60.0 * DEG_TO_RAD  # chi_inf, heading offset far from the path
+    heading_gain_per_s: float = 0.5  # k_psi
+    altitude_time_constant_s: float = 10.0  # tau_h
+    bank_limit_rad: float = 40.0 * DEG_TO_RAD  # > the 30 deg planning bank: 170 m/s on a 150 m/s arc needs 36.6
+    climb_limit_rad: float = 5.0 * DEG_TO_RAD  # flight-path command bound
+    sample_step_m: float = 20.0  # path sampling for the tracks
+    search_window_m: float = 1500.0  # nearest-point search ahead of the previous arc length
+
+    def __post_init__(self):
+        for name in ("cross_track_gain_per_m", "approach_angle_rad", "heading_gain_per_s",
+                     "altitude_time_constant_s", "bank_limit_rad", "climb_limit_rad",
+                     "sample_step_m", "search_window_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"PathFollowerGains.{name} = {v!r}; expected a finite number > 0")
+        if self.approach_angle_rad > math.pi / 2:
+            raise ValueError(f"PathFollowerGains.approach_angle_rad = {self.approach_angle_rad!r}; expected <= pi/2")
+        if self.bank_limit_rad >= math.pi / 2:
+            raise ValueError(f"PathFollowerGains.bank_limit_rad = {self.bank_limit_rad!r}; expected < pi/2")
+
+
+@dataclass(frozen=True)
+class FleetTracks:
+    """Sampled paths of N aircraft, padded to a common width M (see :func:`build_tracks`).
+
+    ``x, y, h, psi, s`` are (N, M): sample positions (m), heading (rad), arc length (m).
+    Column ``n_valid[i]`` onwards holds a point far along the final heading (the straight
+    continuation). ``kappa`` (N, M) is the signed curvature of the segment starting at each
+    sample (0 on the continuation). ``length_m``, ``ds_m``, ``gamma_rad`` are (N,).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    h: np.ndarray
+    psi: np.ndarray
+    s: np.ndarray
+    kappa: np.ndarray
+    n_valid: np.ndarray
+    length_m: np.ndarray
+    ds_m: np.ndarray
+    gamma_rad: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.x.shape[0])
+
+
+def build_tracks(paths: Sequence[DubinsPath], step_m: float = 20.0) -> FleetTracks:
+    """Sample each aircraft's path every ``step_m`` (or less) into padded arrays."""
+    if len(paths) == 0:
+        raise ValueError("paths: empty; expected one DubinsPath per aircraft")
+    cols = []
+    for p in paths:
+        s = p.arc_lengths(step_m)
+        pose = p.pose_at(s)
+        mid = np.append(0.5 * (s[1:] + s[:-1]), p.length)
+        kap = p.curvature_at(mid)
+        kap[-1] = 0.0
+        cols.append((s, pose, p.altitude_at(s), kap, p))
+    m = max(c[0].size for c in cols) + 1
+    n = len(paths)
+    out = {k: np.empty((n, m)) for k in ("x", "y", "h", "psi", "s", "kappa")}
+    nv, L, ds, gam = np.empty(n, int), np.empty(n), np.empty(n), np.empty(n)
+    for i, (s, pose, h, kap, p) in enumerate(cols):
+        k = s.size
+        xe, ye, pe = pose[-1]
+        out["x"][i, :k], out["y"][i, :k], out["psi"][i, :k] = pose[:, 0], pose[:, 1], pose[:, 2]
+        out["h"][i, :k], out["s"][i, :k], out["kappa"][i, :k] = h, s, kap
+        out["x"][i, k:], out["y"][i, k:] = xe + _FAR_M * math.cos(pe), ye + _FAR_M * math.sin(pe)
+        out["psi"][i, k:], out["h"][i, k:], out["s"][i, k:], out["kappa"][i, k:] = pe, h[-1], p.length + _FAR_M, 0.0
+        nv[i], L[i] = k, p.length
+        ds[i] = s[1] - s[0] if k > 1 else step_m
+        gam[i] = p.flight_path_angle_rad
+    return FleetTracks(n_valid=nv, length_m=L, ds_m=np.maximum(ds, 1e-9), gamma_rad=gam, **out)
+
+
+class FollowCommand(NamedTuple):
+    """Commands and path-relative state, each (N,)."""
+
+    bank_rad: np.ndarray  # phi_c, coordinated-turn bank command (clipped)
+    heading_rad: np.ndarray  # psi_c, vector-field heading command
+    flight_path_rad: np.ndarray  # gamma_c (add trim alpha for a pitch command)
+    altitude_m: np.ndarray  # h on the path at the nearest point
+    cross_track_m: np.ndarray  # e, > 0 right of the path
+    s_m: np.ndarray  # arc length of the nearest point (pass back as s_prev_m)
+    remaining_m: np.ndarray  # length left to the assembly point, >= 0
+
+
+def follow(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray, speed_mps: np.ndarray,
+           gains: PathFollowerGains, s_prev_m: np.ndarray | None = None) -> FollowCommand:
+    """One guidance step of the path follower for all aircraft.
+
+    Parameters
+    ----------
+    tracks : FleetTracks, from :func:`build_tracks`
+    positions_m : (N, 3) x, y, h (m); heading_rad : (N,) psi; speed_mps : (N,) V (> 0)
+    gains : PathFollowerGains
+    s_prev_m : (N,) array, optional
+        Arc lengths returned by the previous call. The nearest point is then searched from
+        ``search_window_m / 4`` behind to ``search_window_m`` ahead of it, which keeps the
+        follower on the right branch where a path passes near itself. None: whole path.
+    """
+    p = np.asarray(positions_m, dtype=float)
+    psi = np.asarray(heading_rad, dtype=float)
+    V = np.maximum(np.asarray(speed_mps, dtype=float), 1.0)
+    N = tracks.n
+    rows = np.arange(N)
+    nmax = tracks.n_valid - 1
+    if s_prev_m is None:
+        idx = np.minimum(np.arange(int(tracks.n_valid.max()))[None, :], nmax[:, None])
+    else:
+        w = int(math.ceil(gains.search_window_m / float(tracks.ds_m.min())))
+        j0 = np.clip(np.rint(np.asarray(s_prev_m, dtype=float) / tracks.ds_m), 0, nmax).astype(int)
+        idx = np.clip(j0[:, None] + np.arange(-(w // 4), w + 1)[None, :], 0, nmax[:, None])
+    r2 = rows[:, None]
+    d2 = (tracks.x[r2, idx] - p[:, 0:1]) ** 2 + (tracks.y[r2, idx] - p[:, 1:2]) ** 2
+    jn = idx[rows, np.argmin(d2, axis=1)]
+    # project onto the two polyline segments around the nearest sample; keep the closer
+    ja = np.stack([np.maximum(jn - 1, 0), jn], axis=1)  # (N, 2)
+    jb = ja + 1
+    ax, ay = tracks.x[r2, ja], tracks.y[r2, ja]
+    bx, by = tracks.x[r2, jb], tracks.y[r2, jb]
+    ux, uy = bx - ax, by - ay
+    t = np.clip(((p[:, 0:1] - ax) * ux + (p[:, 1:2] - ay) * uy) / np.maximum(ux * ux + uy * uy, 1e-12), 0.0, 1.0)
+    qx, qy = ax + t * ux, ay + t * uy
+    pick = np.argmin((p[:, 0:1] - qx) ** 2 + (p[:, 1:2] - qy) ** 2, axis=1)
+    a, b, tt = ja[rows, pick], jb[rows, pick], t[rows, pick]
+    qx, qy = qx[rows, pick], qy[rows, pick]
+    psa = tracks.psi[rows, a]
+    psi_q = psa + tt * wrap_angle(tracks.psi[rows, b] - psa)
+    s_q = tracks.s[rows, a] + tt * (tracks.s[rows, b] - tracks.s[rows, a])
+    h_q = tracks.h[rows, a] + tt * (tracks.h[rows, b] - tracks.h[rows, a])
+    kap = tracks.kappa[rows, a]
+    e = -(p[:, 0] - qx) * np.sin(psi_q) + (p[:, 1] - qy) * np.cos(psi_q)
+    psi_c = psi_q - gains.approach_angle_rad * (2.0 / math.pi) * np.arctan(gains.cross_track_gain_per_m * e)
+    psidot = V * kap + gains.heading_gain_per_s * wrap_angle(psi_c - psi)
+    bank = np.clip(np.arctan(V * psidot / G0_MPS2), -gains.bank_limit_rad, gains.bank_limit_rad)
+    gam = np.clip(tracks.gamma_rad + (h_q - p[:, 2]) / (V * gains.altitude_time_constant_s),
+                  -gains.climb_limit_rad, gains.climb_limit_rad)
+    return FollowCommand(bank, wrap_angle(psi_c), gam, h_q, e, s_q, np.maximum(tracks.length_m - s_q, 0.0))
+
+
+def remaining_length_m(tracks: FleetTracks, s_m) -> np.ndarray:
+    """Path length left to each aircraft's assembly point (m, >= 0) at arc lengths ``s_m``."""
+    return np.maximum(tracks.length_m - np.asarray(s_m, dtype=float), 0.0)
+
+
+def arrival_time_s(tracks: FleetTracks, s_m, speed_mps) -> np.ndarray:
+    """Predicted time to each assembly point flying the rest of the path at ``speed_mps``."""
+    return remaining_length_m(tracks, s_m) / np.maximum(np.asarray(speed_mps, dtype=float), 1e-9)
+
+
+def speed_for_arrival(remaining_m, time_to_go_s: float, v_min_mps: float, v_max_mps: float) -> np.ndarray:
+    """Speed that arrives in ``time_to_go_s`` (common arrival), clipped to [v_min, v_max]."""
+    return np.clip(np.asarray(remaining_m, dtype=float) / max(float(time_to_go_s), 1e-9), v_min_mps, v_max_mps)

@@ -1,0 +1,159 @@
+"""Variable communication topology (Section 3.1): G = G1 + G2.
+
+Convention (the paper's): ``A[i, j] = a_ji`` is the weight with which aircraft i receives
+from aircraft j, i.e. the directed edge j -> i. A scenario lists G1 as 1-based
+``(from, to)`` pairs, so edge (j, i) sets ``A1[i-1, j-1] = 1``. Degrees are in-degrees,
+``D = diag(sum_j A[i, j])`` and ``L = D - A``, so every row of L sums to zero and the
+consensus protocol ``xdot_i = sum_j a_ji (x_j - x_i)`` reads ``xdot = -L x``.
+
+G2 links every pair within the communication radius R_c that has no G1 edge, with weight
+``f(z) = 1 / (1 + exp(c0 z / R_c - h))`` (f ~ 1 close by, 0.5 at z = 0.6 R_c with the paper's
+c0 = 15, h = 9, and 0.0025 at R_c). The text's bracket "c0 (z/R_c - h)" would make f == 1
+over the whole range; it is read as above (NOTES.md).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+# Default G1 (choice, Figure 3a is not in the text): the ring 1->2->4->5->3->1, strongly
+# connected, in which aircraft 2 and 3 are not linked (Section 4).
+DEFAULT_G1_EDGES: tuple[tuple[int, int], ...] = ((1, 2), (2, 4), (4, 5), (5, 3), (3, 1))
+
+
+@dataclass(frozen=True)
+class TopologyParams:
+    """Parameters of the distance-based weight f(z) (Section 4 values)."""
+
+    c0: float = 15.0
+    comm_radius_m: float = 1800.0  # R_c, the detection / communication radius
+    h: float = 9.0
+
+    def __post_init__(self):
+        for name in ("c0", "comm_radius_m", "h"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"TopologyParams.{name} = {v!r}; expected a finite number")
+        if self.comm_radius_m <= 0:
+            raise ValueError(f"TopologyParams.comm_radius_m = {self.comm_radius_m!r}; expected R_c > 0 m")
+        if self.c0 <= 0:
+            raise ValueError(f"TopologyParams.c0 = {self.c0!r}; expected c0 > 0 (f must decrease with distance)")
+
+
+@dataclass(frozen=True)
+class Topology:
+    """The graphs at one instant; all (N, N) except ``distances_m``' diagonal (zero).
+
+    ``A1, A2, A`` adjacency (``A[i, j]``: i receives from j), ``D`` in-degree (diagonal
+    matrix), ``L = D - A``, ``distances_m`` pairwise 3-D distances.
+    """
+
+    A1: np.ndarray
+    A2: np.ndarray
+    A: np.ndarray
+    D: np.ndarray
+    L: np.ndarray
+    distances_m: np.ndarray
+
+    @property
+    def L1(self) -> np.ndarray:
+        return np.diag(self.A1.sum(axis=1)) - self.A1
+
+    @property
+    def L2(self) -> np.ndarray:
+        return np.diag(self.A2.sum(axis=1)) - self.A2
+
+
+def link_weight(z_m, params: TopologyParams) -> np.ndarray:
+    """f(z) = 1 / (1 + exp(c0 z / R_c - h)), the G2 weight at distance z (m)."""
+    z = np.asarray(z_m, dtype=float)
+    return 1.0 / (1.0 + np.exp(params.c0 * z / params.comm_radius_m - params.h))
+
+
+def is_strongly_connected(g1) -> bool:
+    """True if the directed graph with adjacency ``g1`` (any nonzero = edge) is strongly connected."""
+    g = np.asarray(g1) != 0
+    if g.shape[0] <= 1:
+        return True
+    n, _ = connected_components(g.astype(float), directed=True, connection="strong")
+    return n == 1
+
+
+def g1_from_edges(edges, n: int, check_connected: bool = True) -> np.ndarray:
+    """G1 adjacency from 1-based ``(from, to)`` edges: ``A1[to-1, from-1] = 1``.
+
+    Raises
+    ------
+    ValueError
+        For an edge outside 1..n, a self-loop, or (if ``check_connected``) a graph that is
+        not strongly connected (Section 3.1 requires it for the consensus laws).
+    """
+    A1 = np.zeros((n, n))
+    for e in edges:
+        if len(e) != 2:
+            raise ValueError(f"g1_edges: {e!r}; expected a (from, to) pair")
+        j, i = int(e[0]), int(e[1])
+        if not (1 <= j <= n and 1 <= i <= n) or i == j:
+            raise ValueError(f"g1_edges: {tuple(e)!r}; expected distinct aircraft numbers in 1..{n}")
+        A1[i - 1, j - 1] = 1.0
+    if check_connected and not is_strongly_connected(A1):
+        ncomp, labels = connected_components(A1, directed=True, connection="strong")
+        groups = [sorted(int(k) + 1 for k in np.nonzero(labels == c)[0]) for c in range(ncomp)]
+        raise ValueError(f"g1_edges: G1 is not strongly connected; its strongly connected components are {groups}")
+    return A1
+
+
+def pairwise_distances(positions_m: np.ndarray) -> np.ndarray:
+    """(N, N) Euclidean distances between the rows of an (N, 3) position array."""
+    p = np.asarray(positions_m, dtype=float)
+    d = p[:, None, :] - p[None, :, :]
+    return np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+
+
+def adjacency(positions_m: np.ndarray, g1: np.ndarray, params: TopologyParams,
+              variable: bool = True, distances_m: np.ndarray | None = None) -> Topology:
+    """The graphs G1, G2 and G = G1 + G2 for the current positions (Section 3.1).
+
+    Parameters
+    ----------
+    positions_m : (N, 3) array, x north, y east, h up (m)
+    g1 : (N, N) array, nonzero where i receives from j in G1 (diagonal ignored)
+    params : TopologyParams
+    variable : bool
+        False gives the static topology (A2 = 0), the ablation of Section 4.
+    distances_m : (N, N) array, optional
+        Precomputed pairwise distances (saves one O(N^2) pass when the caller has them).
+
+    Returns
+    -------
+    Topology
+        ``A2[i, j] = f(z_ij)`` where ``z_ij <= R_c``, ``i != j`` and ``A1[i, j] == 0``.
+    """
+    p = np.asarray(positions_m, dtype=float)
+    n = p.shape[0]
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"positions_m: shape {p.shape}; expected (N, 3) x, y, h in metres")
+    A1 = (np.asarray(g1) != 0).astype(float)
+    if A1.shape != (n, n):
+        raise ValueError(f"g1: shape {A1.shape}; expected ({n}, {n}) for {n} aircraft")
+    np.fill_diagonal(A1, 0.0)
+    z = pairwise_distances(p) if distances_m is None else np.asarray(distances_m, dtype=float)
+    if variable:
+        mask = (z <= params.comm_radius_m) & (A1 == 0.0)
+        np.fill_diagonal(mask, False)
+        A2 = np.where(mask, link_weight(z, params), 0.0)
+    else:
+        A2 = np.zeros((n, n))
+    A = A1 + A2
+    deg = A.sum(axis=1)
+    D = np.diag(deg)
+    return Topology(A1=A1, A2=A2, A=A, D=D, L=D - A, distances_m=z)
+
+
+def algebraic_connectivity(L: np.ndarray) -> float:
+    """Smallest real part among the nonzero Laplacian eigenvalues (lambda_2 for a symmetric L)."""
+    ev = np.sort(np.linalg.eigvals(np.asarray(L, dtype=float)).real)
+    return float(ev[1])

@@ -1,0 +1,95 @@
+"""Artificial potential field (Section 3.2)."""
+import math
+
+import numpy as np
+import pytest
+
+from assembly.apf import ApfParams, blend_velocity, commands_from_force, force_magnitude, potential, repulsive_force
+from assembly.formation import PAPER_TIGHT_OFFSETS_M, PAPER_LOOSE_OFFSETS_M
+from assembly.topology import TopologyParams
+
+P = ApfParams()
+
+
+def test_zero_beyond_zmax_and_continuous_there():
+    z = np.array([P.z_max_m + 1e-6, P.z_max_m + 1.0, 5000.0])
+    assert np.all(potential(z, P) == 0) and np.all(force_magnitude(z, P) == 0)
+    eps = np.array([1e-3, 1e-2, 1e-1])
+    f_in = force_magnitude(P.z_max_m - eps, P)
+    phi_in = potential(P.z_max_m - eps, P)
+    slope = abs(force_magnitude(P.z_max_m - 1.0, P) / 1.0)  # |df/dz| near z_max
+    assert np.all(f_in >= 0) and np.all(f_in <= 2 * slope * eps)  # force -> 0 linearly
+    assert np.all(phi_in >= 0) and np.all(phi_in <= slope * eps ** 2)  # potential -> 0 quadratically
+    assert potential(P.z_max_m, P) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_force_is_minus_gradient_of_potential_and_grows_without_bound():
+    z = np.linspace(P.z_min_m + 5, P.z_max_m - 5, 200)
+    h = 1e-3
+    num = -(potential(z + h, P) - potential(z - h, P)) / (2 * h)
+    assert np.allclose(num, force_magnitude(z, P), rtol=1e-5)
+    assert np.all(np.diff(force_magnitude(z, P)) < 0) and np.all(np.diff(potential(z, P)) < 0)
+    near = P.z_min_m + np.array([1.0, 0.1, 0.01, 0.001])
+    f = force_magnitude(near, P)
+    assert np.all(np.diff(f) > 0) and f[-1] > 1e9
+    assert np.isinf(potential(P.z_min_m, P)) and np.isinf(potential(P.z_min_m - 1, P))
+
+
+def test_pair_forces_are_antisymmetric_and_point_away():
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        a = rng.uniform(-300, 300, 3)
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        b = a + d * rng.uniform(P.z_min_m + 30, P.z_max_m)  # above the per-pair cap distance
+        F = repulsive_force(np.array([a, b]), np.ones((2, 2)), P)
+        assert np.allclose(F[0], -F[1])
+        assert np.dot(F[0], a - b) > 0
+        assert np.linalg.norm(F[0]) == pytest.approx(force_magnitude(np.linalg.norm(a - b), P), rel=1e-9)
+
+
+def test_resultant_is_sum_over_mask_only():
+    pos = np.array([[0, 0, 0], [300, 0, 0], [0, 400, 0], [5000, 0, 0]], float)
+    full = repulsive_force(pos, np.ones((4, 4)), P)
+    expected0 = -force_magnitude(300.0, P) * np.array([1, 0, 0]) - force_magnitude(400.0, P) * np.array([0, 1, 0])
+    assert np.allclose(full[0], expected0)
+    assert np.allclose(full[3], 0)
+    mask = np.ones((4, 4))
+    mask[0, 1] = 0  # 0 does not hear 1: no push on 0 from 1, still on 1 from 0
+    part = repulsive_force(pos, mask, P)
+    assert np.allclose(part[0], -force_magnitude(400.0, P) * np.array([0, 1, 0]))
+    assert np.allclose(part[1], full[1])
+
+
+def test_commands_from_force():
+    F = np.array([[3.0, 4.0, 0.0], [0.0, -2.0, 2.0], [0.0, 0.0, 0.0]])
+    c = commands_from_force(F)
+    assert np.allclose(c.speed_mps, [5.0, math.sqrt(8), 0.0])
+    assert np.allclose(c.heading_rad, [math.atan2(4, 3), -math.pi / 2, 0.0])
+    assert np.allclose(c.pitch_rad, [0.0, math.pi / 4, 0.0])
+    b = blend_velocity([150.0], [0.3], [0.0], np.zeros((1, 3)))
+    assert np.allclose([b.speed_mps[0], b.heading_rad[0], b.pitch_rad[0]], [150.0, 0.3, 0.0])
+
+
+def test_default_range_below_formation_spacings_and_comm_radius():
+    for off in (PAPER_TIGHT_OFFSETS_M, PAPER_LOOSE_OFFSETS_M):
+        d = np.linalg.norm(off[:, None] - off[None], axis=-1) + np.eye(len(off)) * 1e9
+        assert P.z_max_m < d.min()
+    assert P.z_max_m <= TopologyParams().comm_radius_m
+    # a meaningful speed command: ~V at 300 m, a small correction at 600 m
+    assert 100 < force_magnitude(300.0, P) < 250 and force_magnitude(600.0, P) < 15
+
+
+def test_bad_params():
+    with pytest.raises(ValueError, match="z_max_m"):
+        ApfParams(z_min_m=500.0, z_max_m=400.0)
+    with pytest.raises(ValueError, match="c_m"):
+        ApfParams(c_m=float("nan"))
+
+
+def test_pair_at_or_inside_zmin_gets_the_finite_cap():
+    pos = np.array([[0, 0, 0], [P.z_min_m * 0.5, 0, 0], [0, 0, 0.0]])
+    F = repulsive_force(pos[:2], np.ones((2, 2)), P, max_force_mps=777.0)
+    assert np.all(np.isfinite(F)) and np.allclose(F[0], [-777.0, 0, 0]) and np.allclose(F[1], [777.0, 0, 0])
+    G = repulsive_force(pos[[0, 2]], np.ones((2, 2)), P, max_force_mps=777.0)  # coincident
+    assert np.all(np.isfinite(G)) and np.allclose(G[0], -G[1]) and np.linalg.norm(G[0]) == pytest.approx(777.0)
