@@ -1,0 +1,149 @@
+"""The Section-4 disturbances: attitude-equation w1, rate-sensor noise, aero mismatch.
+
+Paper, Section 4 (Table/list under Figure 1):
+
+1. aerodynamic mismatch C_act = 1.5 C_nom (the plant flies k = 1.5, the controller's
+   model is nominal, k = 1);
+2. attitude-equation disturbance w1 = 2 sin(1.5 t) pi/180 rad/s on each of phi_dot,
+   theta_dot, psi_dot (eq. 1's w11, w12, w13);
+3. rate-sensor disturbance 2 sin(pi t + 4 pi/5) pi/180 rad/s added to the MEASURED
+   p, q, r (the attitude angles are measured exactly).
+
+Each can be switched off and scaled with :class:`DisturbanceConfig`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from aircraft.units import DEG_TO_RAD
+
+W1_AMPLITUDE_RPS = 2.0 * DEG_TO_RAD  # Section 4: 2 pi/180
+W1_OMEGA_RPS = 1.5  # Section 4: sin(1.5 t)
+SENSOR_AMPLITUDE_RPS = 2.0 * DEG_TO_RAD  # Section 4: 2 pi/180
+SENSOR_OMEGA_RPS = math.pi  # Section 4: sin(pi t + 4 pi / 5)
+SENSOR_PHASE_RAD = 0.8 * math.pi
+PAPER_AERO_SCALE = 1.5  # Section 4: C_act = 1.5 C_nom
+# Choice: on a backend that cannot add w1 to the Euler-angle rates (JSBSim integrates its
+# own quaternion), w1 is injected as the body moment M = J g(x1)^-1 w1 * K_W1_PER_S, i.e.
+# an angular-acceleration disturbance whose size in rad/s^2 equals w1's in rad/s.
+K_W1_PER_S = 1.0
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Which Section-4 disturbances are on, and how strongly.
+
+    Attributes
+    ----------
+    w1_on, sensor_on, aero_on : bool
+        Enable the attitude-equation disturbance, the rate-sensor disturbance and the
+        aerodynamic mismatch.
+    w1_scale, sensor_scale : float
+        Multipliers on the paper's amplitudes (1 = the paper).
+    aero_k : float
+        C_act = aero_k * C_nom when ``aero_on`` (the paper: 1.5).
+    """
+
+    w1_on: bool = True
+    sensor_on: bool = True
+    aero_on: bool = True
+    w1_scale: float = 1.0
+    sensor_scale: float = 1.0
+    aero_k: float = PAPER_AERO_SCALE
+
+    def __post_init__(self):
+        for name in ("w1_scale", "sensor_scale", "aero_k"):
+            v = getattr(self, name)
+            if not np.isfinite(v):
+                raise ValueError(f"DisturbanceConfig.{name} = {v!r}; expected a finite number")
+        if self.aero_k <= 0.0:
+            raise ValueError(f"DisturbanceConfig.aero_k = {self.aero_k!r}; expected > 0")
+
+    @classmethod
+    def off(cls) -> "DisturbanceConfig":
+        """All disturbances off (nominal plant, exact sensors)."""
+        return cls(w1_on=False, sensor_on=False, aero_on=False)
+
+    @property
+    def aero_scale(self) -> float:
+        """The plant's aero scale k (1 when the mismatch is off)."""
+        return float(self.aero_k) if self.aero_on else 1.0
+
+    def w1_rps(self, t_s) -> np.ndarray:
+        """Attitude-equation disturbance on [phi_dot, theta_dot, psi_dot], rad/s.
+
+        Parameters
+        ----------
+        t_s : float or array (T,)
+
+        Returns
+        -------
+        ndarray (3,) for scalar t, else (T, 3).
+        """
+        t = np.asarray(t_s, dtype=float)
+        a = W1_AMPLITUDE_RPS * self.w1_scale if self.w1_on else 0.0
+        v = a * np.sin(W1_OMEGA_RPS * t)
+        return np.repeat(v[..., None], 3, axis=-1)
+
+    def rate_sensor_rps(self, t_s) -> np.ndarray:
+        """Rate-sensor disturbance added to measured [p, q, r], rad/s; (3,) or (T, 3)."""
+        t = np.asarray(t_s, dtype=float)
+        a = SENSOR_AMPLITUDE_RPS * self.sensor_scale if self.sensor_on else 0.0
+        v = a * np.sin(SENSOR_OMEGA_RPS * t + SENSOR_PHASE_RAD)
+        return np.repeat(v[..., None], 3, axis=-1)
+
+    def rate_sensor_rate_rps2(self, t_s) -> np.ndarray:
+        """Time derivative of :meth:`rate_sensor_rps`, rad/s^2; (3,) or (T, 3)."""
+        t = np.asarray(t_s, dtype=float)
+        a = SENSOR_AMPLITUDE_RPS * self.sensor_scale if self.sensor_on else 0.0
+        v = a * SENSOR_OMEGA_RPS * np.cos(SENSOR_OMEGA_RPS * t + SENSOR_PHASE_RAD)
+        return np.repeat(v[..., None], 3, axis=-1)
+
+
+def euler_rate_matrix_inverse(phi_rad: np.ndarray, theta_rad: np.ndarray) -> np.ndarray:
+    """g(x1)^-1: body rates from Euler-angle rates, [p,q,r] = g^-1 [phi_dot,theta_dot,psi_dot].
+
+    Parameters
+    ----------
+    phi_rad, theta_rad : ndarray (N,)
+
+    Returns
+    -------
+    ndarray (N, 3, 3)
+    """
+    phi = np.asarray(phi_rad, dtype=float)
+    th = np.asarray(theta_rad, dtype=float)
+    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
+    out = np.zeros(phi.shape + (3, 3))
+    out[..., 0, 0] = 1.0
+    out[..., 0, 2] = -st
+    out[..., 1, 1] = cp
+    out[..., 1, 2] = sp * ct
+    out[..., 2, 1] = -sp
+    out[..., 2, 2] = cp * ct
+    return out
+
+
+def equivalent_moment_nm(w1_rps: np.ndarray, phi_rad: np.ndarray, theta_rad: np.ndarray,
+                         inertia_kgm2: np.ndarray, k_w1_per_s: float = K_W1_PER_S) -> np.ndarray:
+    """Body moment that stands in for w1 on a backend without kinematic disturbances.
+
+    M = J g(x1)^-1 w1 k_w1, so the rate loop sees an angular-acceleration disturbance
+    of the same size (rad/s^2) as w1 (rad/s).
+
+    Parameters
+    ----------
+    w1_rps : ndarray (N, 3)
+    phi_rad, theta_rad : ndarray (N,)
+    inertia_kgm2 : ndarray (3, 3)
+
+    Returns
+    -------
+    ndarray (N, 3), N*m.
+    """
+    ginv = euler_rate_matrix_inverse(phi_rad, theta_rad)
+    rates = np.einsum("nij,nj->ni", ginv, np.asarray(w1_rps, dtype=float)) * float(k_w1_per_s)
+    return rates @ np.asarray(inertia_kgm2, dtype=float).T

@@ -1,0 +1,891 @@
+"""The inner loop: ESO + ESO-backstepping attitude law + constrained speed law (Section 2.2).
+
+:class:`InnerLoop` turns fleet commands [V_cmd, phi_cmd, theta_cmd, psi_cmd] into
+controls [throttle, elevator, aileron, rudder] for N aircraft at the control rate.
+The readable numpy path (``use_kernel=False``) calls :mod:`aircraft.eso`,
+:mod:`aircraft.attitude` and :mod:`aircraft.speed`; the default path is one fused
+numba kernel doing exactly the same arithmetic (tested equal to 1e-12).
+
+Run ``python -m aircraft.inner_loop --fdm analytic --out DIR`` for the runnable check
+(:func:`run_inner_loop`, :func:`write_outputs`, :func:`main` at the end of this module).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from aircraft import attitude as att
+from aircraft import eso as eso_mod
+from aircraft import speed as spd
+from aircraft.state import ATTITUDE, RATES, S, check_dt, check_fleet_state
+from aircraft.units import DEG_TO_RAD, G0_MPS2
+
+
+@dataclass(frozen=True)
+class InnerLoopGains:
+    """Gains and filter constants of the inner loop (all choices unless marked "paper").
+
+    Attributes
+    ----------
+    K1, K2 : 3-tuples, 1/s
+        Diagonal backstepping gains of the attitude and rate steps.
+    k_V : float, 1/s
+        Speed-error gain of the constrained backstepping speed law.
+    att_filter_omega_rps, att_filter_zeta
+        2nd-order command filter on the bank/pitch references (gives x1d, x1d_dot).
+    x2d_filter_tau_s
+        First-order filter on x2d whose state derivative is x2d_dot.
+    V_filter_omega_rps, V_filter_zeta
+        2nd-order reference filter on V_cmd (gives V_ref, V_ref_dot).
+    thrust_filter_tau_s, thrust_rate_n_per_s
+        Command filter of the speed law: lag and thrust-rate limit.
+    k_psi_phi : float
+        Paper Table 2: bank per heading error (rad/rad).
+    bank_limit_rad, k_beta_per_s
+        Heading-hold bank authority; sideslip washout on the yaw-rate reference.
+    eso_eta, eso_mu : paper Section 4 values; eso_delta : fal linear zone.
+    eso_bandwidth_scale : float
+        s in eta -> (s, s, s^2, s^2) * eta; 1 = the paper's gains.
+    speed_observer : bool
+        Beyond the paper: an extended state on V_dot removes the k = 1.5 drag mismatch.
+    speed_observer_omega_rps : float
+        Bandwidth of that observer (l1 = 2 w, l2 = w^2).
+    """
+
+    K1: tuple[float, float, float] = (1.5, 1.5, 1.0)
+    K2: tuple[float, float, float] = (6.0, 6.0, 3.0)
+    k_V: float = 0.5
+    att_filter_omega_rps: float = 2.5
+    att_filter_zeta: float = 1.0
+    x2d_filter_tau_s: float = 0.05
+    V_filter_omega_rps: float = 0.4
+    V_filter_zeta: float = 1.0
+    thrust_filter_tau_s: float = 0.1
+    thrust_rate_n_per_s: float = 40000.0  # ~ full range in 1 s; the J52 spools trim->full in ~1 s
+    k_psi_phi: float = att.K_PSI_PHI
+    bank_limit_rad: float = att.BANK_LIMIT_RAD
+    k_beta_per_s: float = att.K_BETA_PER_S
+    eso_eta: tuple[float, float, float, float] = eso_mod.PAPER_ETA
+    eso_mu: tuple[float, float, float, float] = eso_mod.PAPER_MU
+    eso_delta: float = eso_mod.FAL_DELTA
+    eso_bandwidth_scale: float = eso_mod.PAPER_BANDWIDTH_SCALE
+    speed_observer: bool = True
+    speed_observer_omega_rps: float = 1.0
+
+    def __post_init__(self):
+        for name in ("K1", "K2"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValueError(f"InnerLoopGains.{name} = {getattr(self, name)!r}; expected three gains > 0")
+        for name in ("k_V", "att_filter_omega_rps", "att_filter_zeta", "x2d_filter_tau_s",
+                     "V_filter_omega_rps", "V_filter_zeta", "thrust_filter_tau_s",
+                     "thrust_rate_n_per_s", "bank_limit_rad", "eso_delta", "eso_bandwidth_scale",
+                     "speed_observer_omega_rps"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"InnerLoopGains.{name} = {v!r}; expected a finite value > 0")
+        for name in ("k_psi_phi", "k_beta_per_s"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"InnerLoopGains.{name} = {v!r}; expected a finite value >= 0")
+
+
+# Index of each entry of the kernel's flat parameter vector (built once per InnerLoop).
+(P_K1, P_K2, P_KV, P_ADA, P_BDA, P_A2, P_TAU2, P_ADV, P_BDV, P_LO, P_HI, P_DU, P_MASS,
+ P_TRATE, P_TLAG, P_KPP, P_BANK, P_KB, P_ETA, P_MU, P_DELTA, P_L1, P_L2, P_DT) = (
+    0, 3, 6, 7, 11, 13, 14, 15, 19, 21, 24, 27, 28, 29, 30, 31, 32, 33, 34, 38, 42, 43, 44, 45)
+N_PARAMS = 46
+N_FLAGS = 7  # travel saturation (3), rate saturation (3), thrust saturation (1)
+SPEED_OBS_SUBSTEPS = 1
+
+
+def _pack_params(g: InnerLoopGains, limits, mass_kg: float, dt_s: float) -> np.ndarray:
+    p = np.zeros(N_PARAMS)
+    p[P_K1:P_K1 + 3] = g.K1
+    p[P_K2:P_K2 + 3] = g.K2
+    p[P_KV] = g.k_V
+    Ad, Bd = att.second_order_filter_matrices(g.att_filter_omega_rps, g.att_filter_zeta, dt_s)
+    p[P_ADA:P_ADA + 4] = Ad.ravel()
+    p[P_BDA:P_BDA + 2] = Bd
+    p[P_A2] = att.first_order_alpha(g.x2d_filter_tau_s, dt_s)
+    p[P_TAU2] = g.x2d_filter_tau_s
+    Ad, Bd = att.second_order_filter_matrices(g.V_filter_omega_rps, g.V_filter_zeta, dt_s)
+    p[P_ADV:P_ADV + 4] = Ad.ravel()
+    p[P_BDV:P_BDV + 2] = Bd
+    p[P_LO:P_LO + 3] = limits.lower_rad
+    p[P_HI:P_HI + 3] = limits.upper_rad
+    p[P_DU] = limits.surface_rate_rps * dt_s
+    p[P_MASS] = mass_kg
+    p[P_TRATE] = g.thrust_rate_n_per_s
+    p[P_TLAG] = att.first_order_alpha(g.thrust_filter_tau_s, dt_s)
+    p[P_KPP] = g.k_psi_phi
+    p[P_BANK] = g.bank_limit_rad
+    p[P_KB] = g.k_beta_per_s
+    p[P_ETA:P_ETA + 4] = eso_mod.effective_eta(g.eso_eta, g.eso_bandwidth_scale)
+    p[P_MU:P_MU + 4] = g.eso_mu
+    p[P_DELTA] = g.eso_delta
+    w = g.speed_observer_omega_rps
+    p[P_L1] = 2.0 * w
+    p[P_L2] = w * w
+    p[P_DT] = dt_s
+    return p
+
+
+@numba.njit(cache=True)
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True)
+def _solve3(a, b0, b1, b2):
+    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+    c10 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
+    c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
+    c12 = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
+    c20 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+    c21 = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
+    c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    x0 = (c00 * b0 + c10 * b1 + c20 * b2) / det
+    x1 = (c01 * b0 + c11 * b1 + c21 * b2) / det
+    x2 = (c02 * b0 + c12 * b1 + c22 * b2) / det
+    return x0, x1, x2
+
+
+@numba.njit(cache=True)
+def inner_loop_kernel(p, n_sub, step_observers, use_eso, use_speed_obs, X, cmd, f, G, drag, gxa,
+                      tmin, tmax, z, attf, x2d_f, u_prev, vref, F_T, chi, vobs,
+                      out_x1d, out_x2d, out_F_T0, flags):
+    """Fused numba twin of :meth:`InnerLoop._update_numpy` (same order of operations).
+
+    Updates the state arrays (z, attf, x2d_f, u_prev, vref, F_T, chi, vobs) in place and
+    writes x1d, x2d, F_T0 and the saturation flags. The surfaces sent are ``u_prev``.
+    """
+    n = X.shape[0]
+    g = np.empty((3, 3))
+    b = np.empty((1, 3))
+    x1 = np.empty((1, 3))
+    x2 = np.empty((1, 3))
+    gg = np.empty((1, 3, 3))
+    dt = p[P_DT]
+    for i in range(n):
+        phi = X[i, 6]
+        th = X[i, 7]
+        psi = X[i, 8]
+        sp = math.sin(phi)
+        cp = math.cos(phi)
+        tt = math.tan(th)
+        ct = math.cos(th)
+        g[0, 0] = 1.0
+        g[0, 1] = sp * tt
+        g[0, 2] = cp * tt
+        g[1, 0] = 0.0
+        g[1, 1] = cp
+        g[1, 2] = -sp
+        g[2, 0] = 0.0
+        g[2, 1] = sp / ct
+        g[2, 2] = cp / ct
+        alpha = X[i, 1]
+        beta = X[i, 2]
+        V = X[i, 0]
+        cab = math.cos(alpha) * math.cos(beta)
+        m = p[P_MASS]
+        # --- observers over the last control interval (inputs held: u_prev, F_T) -----
+        if step_observers:
+            for k in range(3):
+                b[0, k] = f[i, k] + G[i, k, 0] * u_prev[i, 0] + G[i, k, 1] * u_prev[i, 1] + G[i, k, 2] * u_prev[i, 2]
+                x1[0, k] = X[i, 6 + k]
+                x2[0, k] = X[i, 3 + k]
+                for j in range(3):
+                    gg[0, k, j] = g[k, j]
+            eso_mod.eso_step_kernel(z[:, i:i + 1, :], dt, n_sub, x1, x2, gg, b,
+                                    p[P_ETA:P_ETA + 4], p[P_MU:P_MU + 4], p[P_DELTA])
+            vdot_model = (F_T[i] * cab - drag[i]) / m + gxa[i]
+            h = dt / SPEED_OBS_SUBSTEPS
+            for _ in range(SPEED_OBS_SUBSTEPS):
+                e = V - vobs[i, 0]
+                vobs[i, 0] = vobs[i, 0] + h * (vdot_model + vobs[i, 1] + p[P_L1] * e)
+                vobs[i, 1] = vobs[i, 1] + h * (p[P_L2] * e)
+        # --- attitude references: bank from heading, 2nd-order command filter -----------
+        phi_ref = cmd[i, 1]
+        if not math.isnan(cmd[i, 3]):
+            phi_ref = phi_ref + p[P_KPP] * _wrap(cmd[i, 3] - psi)
+        phi_ref = min(max(phi_ref, -p[P_BANK]), p[P_BANK])
+        for c in range(2):
+            ref = phi_ref if c == 0 else cmd[i, 2]
+            r0 = attf[i, c, 0]
+            r1 = attf[i, c, 1]
+            attf[i, c, 0] = p[P_ADA] * r0 + p[P_ADA + 1] * r1 + p[P_BDA] * ref
+            attf[i, c, 1] = p[P_ADA + 2] * r0 + p[P_ADA + 3] * r1 + p[P_BDA + 1] * ref
+        x1d0 = attf[i, 0, 0]
+        x1d1 = attf[i, 1, 0]
+        x1d2 = psi
+        x1dd0 = attf[i, 0, 1]
+        x1dd1 = attf[i, 1, 1]
+        x1dd2 = G0_MPS2 * math.tan(phi) / V + p[P_KB] * beta
+        out_x1d[i, 0] = x1d0
+        out_x1d[i, 1] = x1d1
+        out_x1d[i, 2] = x1d2
+        w10 = z[2, i, 0] if use_eso else 0.0
+        w11 = z[2, i, 1] if use_eso else 0.0
+        w12 = z[2, i, 2] if use_eso else 0.0
+        d10 = phi - x1d0
+        d11 = th - x1d1
+        d12 = _wrap(psi - x1d2)
+        x2d0, x2d1, x2d2 = _solve3(g, -p[P_K1] * d10 + x1dd0 - w10,
+                                   -p[P_K1 + 1] * d11 + x1dd1 - w11,
+                                   -p[P_K1 + 2] * d12 + x1dd2 - w12)
+        out_x2d[i, 0] = x2d0
+        out_x2d[i, 1] = x2d1
+        out_x2d[i, 2] = x2d2
+        # --- x2d_dot from a first-order filter on x2d --------------------------------
+        a2 = p[P_A2]
+        tau2 = p[P_TAU2]
+        xd0 = (x2d0 - x2d_f[i, 0]) / tau2
+        xd1 = (x2d1 - x2d_f[i, 1]) / tau2
+        xd2 = (x2d2 - x2d_f[i, 2]) / tau2
+        x2d_f[i, 0] = x2d0 + (x2d_f[i, 0] - x2d0) * a2
+        x2d_f[i, 1] = x2d1 + (x2d_f[i, 1] - x2d1) * a2
+        x2d_f[i, 2] = x2d2 + (x2d_f[i, 2] - x2d2) * a2
+        # --- surface command u = G^-1(-K2 d2 + x2d_dot - f - g^T d1 - w2_hat) ----------
+        w20 = z[3, i, 0] if use_eso else 0.0
+        w21 = z[3, i, 1] if use_eso else 0.0
+        w22 = z[3, i, 2] if use_eso else 0.0
+        gt0 = g[0, 0] * d10 + g[1, 0] * d11 + g[2, 0] * d12
+        gt1 = g[0, 1] * d10 + g[1, 1] * d11 + g[2, 1] * d12
+        gt2 = g[0, 2] * d10 + g[1, 2] * d11 + g[2, 2] * d12
+        r0 = -p[P_K2] * (X[i, 3] - x2d0) + xd0 - f[i, 0] - gt0 - w20
+        r1 = -p[P_K2 + 1] * (X[i, 4] - x2d1) + xd1 - f[i, 1] - gt1 - w21
+        r2 = -p[P_K2 + 2] * (X[i, 5] - x2d2) + xd2 - f[i, 2] - gt2 - w22
+        u0, u1, u2 = _solve3(G[i], r0, r1, r2)
+        du = p[P_DU]
+        for k in range(3):
+            uk = u0 if k == 0 else (u1 if k == 1 else u2)
+            uc = min(max(uk, p[P_LO + k]), p[P_HI + k])
+            flags[i, k] = uc != uk
+            step = uc - u_prev[i, k]
+            stepc = min(max(step, -du), du)
+            flags[i, 3 + k] = stepc != step
+            u_prev[i, k] = u_prev[i, k] + stepc
+        # --- constrained backstepping speed law -------------------------------------
+        v0 = vref[i, 0]
+        v1 = vref[i, 1]
+        vref[i, 0] = p[P_ADV] * v0 + p[P_ADV + 1] * v1 + p[P_BDV] * cmd[i, 0]
+        vref[i, 1] = p[P_ADV + 2] * v0 + p[P_ADV + 3] * v1 + p[P_BDV + 1] * cmd[i, 0]
+        kV = p[P_KV]
+        zbar = (V - vref[i, 0]) - chi[i]
+        dhat = vobs[i, 1] if (use_eso and use_speed_obs) else 0.0
+        FT0 = (m * (-kV * zbar + vref[i, 1] - gxa[i] - dhat) + drag[i]) / cab
+        out_F_T0[i] = FT0
+        target = min(max(FT0, tmin[i]), tmax[i])
+        flags[i, 6] = target != FT0
+        stp = (target - F_T[i]) * (1.0 - p[P_TLAG])
+        dmax = p[P_TRATE] * dt
+        stp = min(max(stp, -dmax), dmax)
+        F_T[i] = min(max(F_T[i] + stp, tmin[i]), tmax[i])
+        ek = math.exp(-kV * dt)
+        chi[i] = chi[i] * ek + (1.0 - ek) * ((F_T[i] - FT0) * cab / m) / kV
+
+
+class InnerLoop:
+    """ESO-backstepping attitude control + constrained backstepping speed control, N aircraft.
+
+    Parameters
+    ----------
+    n : int
+        Number of aircraft.
+    params : aircraft.params.AircraftParams
+        The NOMINAL model the controller inverts (k = 1).
+    dt_s : float
+        Control step (s).
+    gains : InnerLoopGains
+    use_eso : bool
+        False: the plain backstepping law (w_hat = 0; the observers still run, so their
+        estimates can be logged, but nothing is fed back).
+    use_kernel : bool
+        Fused numba kernel (default) or the numpy reference.
+    """
+
+    def __init__(self, n: int, params, dt_s: float, gains: InnerLoopGains | None = None,
+                 use_eso: bool = True, use_kernel: bool = True):
+        if int(n) != n or n < 1:
+            raise ValueError(f"InnerLoop n = {n!r}; expected a positive integer number of aircraft")
+        self.n = int(n)
+        self.params = params
+        self.dt_s = check_dt(dt_s, "InnerLoop dt_s")
+        self.gains = InnerLoopGains() if gains is None else gains
+        self.use_eso = bool(use_eso)
+        self.use_kernel = bool(use_kernel)
+        self._p = _pack_params(self.gains, params.limits, params.mass_kg, self.dt_s)
+        self.eso = eso_mod.ExtendedStateObserver(
+            self.n, eta=self.gains.eso_eta, mu=self.gains.eso_mu, delta=self.gains.eso_delta,
+            bandwidth_scale=self.gains.eso_bandwidth_scale)
+        self._n_sub = self.eso.substeps(self.dt_s)
+        self._alloc()
+
+    def _alloc(self):
+        n = self.n
+        self._attf = np.zeros((n, 2, 2))
+        self._x2d_f = np.zeros((n, 3))
+        self._u = np.zeros((n, 3))
+        self._vref = np.zeros((n, 2))
+        self._F_T = np.zeros(n)
+        self._chi = np.zeros(n)
+        self._vobs = np.zeros((n, 2))
+        self._x1d = np.zeros((n, 3))
+        self._x2d = np.zeros((n, 3))
+        self._F_T0 = np.zeros(n)
+        self._flags = np.zeros((n, N_FLAGS), dtype=np.bool_)
+        self._throttle = np.zeros(n)
+        self._started = False
+        self._reset_done = False
+
+    # ------------------------------------------------------------------ model terms
+    def model_terms(self, X: np.ndarray):
+        """Nominal model terms the laws use: f, G, D, g_xa, T_min, T_max (numpy, k = 1)."""
+        from aircraft.dynamics import rate_model, speed_terms
+        from aircraft.engine import thrust_limits_n
+
+        # Thrust-line moment and alpha_dot use the controller's own thrust demand; drag uses
+        # the surfaces it last sent (both known to the controller, nominal model k = 1).
+        f, G = rate_model(X, self.params, 1.0, thrust_n=self._F_T)
+        D, gxa = speed_terms(X, self.params, 1.0, surfaces_rad=self._u)
+        tmin, tmax = thrust_limits_n(X[:, S.V], X[:, S.h], self.params)
+        return (np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(G, dtype=float),
+                np.ascontiguousarray(D, dtype=float), np.ascontiguousarray(gxa, dtype=float),
+                np.ascontiguousarray(np.broadcast_to(tmin, (self.n,)), dtype=float),
+                np.ascontiguousarray(np.broadcast_to(tmax, (self.n,)), dtype=float))
+
+    # ------------------------------------------------------------------ reset/update
+    def reset(self, X_meas: np.ndarray, trim_controls: np.ndarray) -> None:
+        """Initialise at a (trimmed) state: filters at the current attitude and speed,
+        surfaces and thrust at the trim values, chi_V = 0, ESO at the measured state.
+
+        The speed observer's d_hat starts at the value that makes the nominal V_dot
+        zero at trim (the plant is trimmed, the model is not): a choice that removes
+        the start-up transient of the drag-mismatch estimate.
+        """
+        from aircraft.engine import thrust_n
+
+        X = check_fleet_state(X_meas, "InnerLoop.reset X_meas")
+        if X.shape[0] != self.n:
+            raise ValueError(f"InnerLoop.reset X_meas has {X.shape[0]} aircraft; expected {self.n}")
+        U = np.asarray(trim_controls, dtype=float)
+        if U.shape != (self.n, 4) or not np.all(np.isfinite(U)):
+            raise ValueError(f"InnerLoop.reset trim_controls has shape {U.shape} or non-finite "
+                             f"values; expected finite (N, 4) = ({self.n}, 4)")
+        self._alloc()
+        self.eso.reset(X[:, ATTITUDE], X[:, RATES])
+        self._attf[:, 0, 0] = X[:, S.phi]
+        self._attf[:, 1, 0] = X[:, S.theta]
+        self._x2d_f[:] = X[:, RATES]
+        self._u[:] = self.params.limits.clip(U[:, 1:])
+        self._vref[:, 0] = X[:, S.V]
+        self._F_T[:] = thrust_n(U[:, 0], X[:, S.V], X[:, S.h], self.params)
+        self._throttle[:] = U[:, 0]
+        f, G, D, gxa, tmin, tmax = self.model_terms(X)
+        ca = np.cos(X[:, S.alpha]) * np.cos(X[:, S.beta])
+        self._vobs[:, 0] = X[:, S.V]
+        self._vobs[:, 1] = -((self._F_T * ca - D) / self.params.mass_kg + gxa)
+        self._reset_done = True
+
+    def _check_update(self, t_s, X_meas, cmd):
+        if not self._reset_done:
+            raise ValueError("InnerLoop.update called before reset()")
+        if not np.isfinite(t_s):
+            raise ValueError(f"InnerLoop.update t_s = {t_s!r}; expected a finite time")
+        X = check_fleet_state(X_meas, "InnerLoop.update X_meas")
+        if X.shape[0] != self.n:
+            raise ValueError(f"InnerLoop.update X_meas has {X.shape[0]} aircraft; expected {self.n}")
+        cmd = np.asarray(cmd, dtype=float)
+        if cmd.shape != (self.n, 4):
+            raise ValueError(f"InnerLoop.update cmd has shape {cmd.shape}; expected ({self.n}, 4) "
+                             f"[V_cmd, phi_cmd, theta_cmd, psi_cmd]")
+        names = ("V_cmd", "phi_cmd", "theta_cmd", "psi_cmd")
+        bad = np.column_stack([~np.isfinite(cmd[:, :3]), np.isinf(cmd[:, 3])])
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise ValueError(f"InnerLoop.update cmd: aircraft {i + 1} has {names[j]} = {float(cmd[i, j])!r}; "
+                             f"expected a finite value (psi_cmd may be NaN = no heading hold)")
+        if np.any(cmd[:, 0] <= 0):
+            raise ValueError(f"InnerLoop.update V_cmd = {cmd[:, 0].min()!r}; expected > 0 m/s")
+        return np.ascontiguousarray(X), np.ascontiguousarray(cmd)
+
+    def update(self, t_s: float, X_meas: np.ndarray, cmd: np.ndarray, check: bool = True,
+               terms=None) -> np.ndarray:
+        """One control step.
+
+        Parameters
+        ----------
+        t_s : float
+            Time (s); only checked (the laws are time-invariant).
+        X_meas : ndarray (N, 12)
+            Measured state (rate-sensor disturbance on p, q, r; attitude exact).
+        cmd : ndarray (N, 4)
+            [V_cmd (m/s), phi_cmd, theta_cmd, psi_cmd (rad)]; psi_cmd NaN = bank only.
+        terms : tuple, optional
+            Precomputed :meth:`model_terms` (f, G, D, g_xa, T_min, T_max).
+
+        Returns
+        -------
+        ndarray (N, 4): [throttle, elevator, aileron, rudder] (throttle in [0, 1], rad).
+        """
+        from aircraft.engine import throttle_for_thrust
+
+        if check:
+            X, cmd = self._check_update(t_s, X_meas, cmd)
+        else:
+            X = X_meas
+        f, G, D, gxa, tmin, tmax = self.model_terms(X) if terms is None else terms
+        if self.use_kernel:
+            inner_loop_kernel(self._p, self._n_sub, self._started, self.use_eso, self.gains.speed_observer,
+                              X, cmd, f, G, D, gxa, tmin, tmax, self.eso.z, self._attf, self._x2d_f,
+                              self._u, self._vref, self._F_T, self._chi, self._vobs,
+                              self._x1d, self._x2d, self._F_T0, self._flags)
+        else:
+            self._update_numpy(X, cmd, f, G, D, gxa, tmin, tmax)
+        self._started = True
+        self._throttle = throttle_for_thrust(self._F_T, X[:, S.V], X[:, S.h], self.params)
+        out = np.empty((self.n, 4))
+        out[:, 0] = self._throttle
+        out[:, 1:] = self._u
+        return out
+
+    def _update_numpy(self, X, cmd, f, G, D, gxa, tmin, tmax):
+        """Reference implementation, same sequence as :func:`inner_loop_kernel`."""
+        g = self.gains
+        p = self._p
+        dt = self.dt_s
+        m = self.params.mass_kg
+        x1 = X[:, ATTITUDE]
+        x2 = X[:, RATES]
+        gx = att.euler_rate_matrix(X[:, S.phi], X[:, S.theta])
+        V, alpha, beta = X[:, S.V], X[:, S.alpha], X[:, S.beta]
+        cab = np.cos(alpha) * np.cos(beta)
+        if self._started:
+            b = f + np.einsum("nij,nj->ni", G, self._u)
+            self.eso.z = eso_mod.eso_step(self.eso.z, dt, self._n_sub, x1, x2, gx, b,
+                                          p[P_ETA:P_ETA + 4], p[P_MU:P_MU + 4], p[P_DELTA])
+            vdot_model = (self._F_T * cab - D) / m + gxa
+            vh, dh = spd.speed_observer_step(self._vobs[:, 0], self._vobs[:, 1], V, vdot_model,
+                                             p[P_L1], p[P_L2], dt, SPEED_OBS_SUBSTEPS)
+            self._vobs = np.stack([vh, dh], axis=1)
+        # references
+        phi_ref = att.bank_reference(cmd[:, 1], cmd[:, 3], X[:, S.psi], g.k_psi_phi, g.bank_limit_rad)
+        Ad = p[P_ADA:P_ADA + 4].reshape(2, 2)
+        Bd = p[P_BDA:P_BDA + 2]
+        refs = np.stack([phi_ref, cmd[:, 2]], axis=1)  # (N, 2)
+        self._attf = np.einsum("ij,ncj->nci", Ad, self._attf) + refs[:, :, None] * Bd
+        x1d = np.stack([self._attf[:, 0, 0], self._attf[:, 1, 0], X[:, S.psi]], axis=1)
+        x1d_dot = np.stack([self._attf[:, 0, 1], self._attf[:, 1, 1],
+                            att.coordinated_yaw_rate(X[:, S.phi], V, beta, g.k_beta_per_s)], axis=1)
+        self._x1d = x1d
+        w1h = self.eso.z[2] if self.use_eso else np.zeros((self.n, 3))
+        w2h = self.eso.z[3] if self.use_eso else np.zeros((self.n, 3))
+        delta1, x2d = att.virtual_rate_command(x1, x1d, x1d_dot, w1h, gx, p[P_K1:P_K1 + 3])
+        self._x2d = x2d
+        x2d_dot = (x2d - self._x2d_f) / p[P_TAU2]
+        self._x2d_f = x2d + (self._x2d_f - x2d) * p[P_A2]
+        u_raw = att.surface_command(x2, x2d, x2d_dot, delta1, w2h, gx, f, G, p[P_K2:P_K2 + 3])
+        u, travel, rate = att.limit_surfaces(u_raw, self._u, p[P_LO:P_LO + 3], p[P_HI:P_HI + 3], 1.0, p[P_DU])
+        self._u = u
+        # speed
+        Ad = p[P_ADV:P_ADV + 4].reshape(2, 2)
+        Bd = p[P_BDV:P_BDV + 2]
+        self._vref = self._vref @ Ad.T + cmd[:, 0:1] * Bd
+        zbar = (V - self._vref[:, 0]) - self._chi
+        dhat = self._vobs[:, 1] if (self.use_eso and g.speed_observer) else np.zeros(self.n)
+        FT0 = spd.thrust_demand_n(zbar, self._vref[:, 1], gxa, D, dhat, alpha, beta, m, g.k_V)
+        self._F_T0 = FT0
+        F_T, tsat = spd.thrust_command_filter(self._F_T, FT0, tmin, tmax, g.thrust_rate_n_per_s, p[P_TLAG], dt)
+        self._F_T = F_T
+        self._chi = spd.chi_update(self._chi, F_T, FT0, alpha, beta, m, g.k_V, dt)
+        self._flags = np.concatenate([travel, rate, tsat[:, None]], axis=1)
+
+    # ------------------------------------------------------------------ read-only views
+    @property
+    def w1_hat(self) -> np.ndarray:
+        """ESO estimate of w1, (N, 3) rad/s."""
+        return self.eso.w1_hat
+
+    @property
+    def w2_hat(self) -> np.ndarray:
+        """ESO estimate of w2, (N, 3) rad/s^2."""
+        return self.eso.w2_hat
+
+    @property
+    def z1(self) -> np.ndarray:
+        return self.eso.z1
+
+    @property
+    def z2(self) -> np.ndarray:
+        return self.eso.z2
+
+    @property
+    def chi_V(self) -> np.ndarray:
+        """Compensating signal chi_V of the speed law, (N,) m/s."""
+        return self._chi.copy()
+
+    @property
+    def x1d(self) -> np.ndarray:
+        """Filtered attitude reference [phi_d, theta_d, psi_d], (N, 3) rad."""
+        return self._x1d.copy()
+
+    @property
+    def x2d(self) -> np.ndarray:
+        """Virtual rate command, (N, 3) rad/s."""
+        return self._x2d.copy()
+
+    @property
+    def V_ref(self) -> np.ndarray:
+        """Filtered speed reference, (N,) m/s."""
+        return self._vref[:, 0].copy()
+
+    @property
+    def thrust_demand_n(self) -> np.ndarray:
+        """Unconstrained thrust F_T0 and filtered thrust F_T, (N, 2) N."""
+        return np.stack([self._F_T0, self._F_T], axis=1)
+
+    @property
+    def speed_disturbance_hat(self) -> np.ndarray:
+        """Speed observer's estimate of the unmodelled V_dot, (N,) m/s^2."""
+        return self._vobs[:, 1].copy()
+
+    @property
+    def surface_saturated(self) -> np.ndarray:
+        """Travel limit active on the last command, (N, 3) bool."""
+        return self._flags[:, 0:3].copy()
+
+    @property
+    def surface_rate_limited(self) -> np.ndarray:
+        """Rate limit active on the last command, (N, 3) bool."""
+        return self._flags[:, 3:6].copy()
+
+    @property
+    def thrust_saturated(self) -> np.ndarray:
+        """Thrust demand outside [T_min, T_max] on the last step, (N,) bool."""
+        return self._flags[:, 6].copy()
+
+
+# =======================================================================================
+# The runnable check: python -m aircraft.inner_loop --fdm analytic|jsbsim --out DIR
+# =======================================================================================
+
+TRIM_SPEED_MPS = 150.0  # issue 2, item 8: trimmed at 150 m/s, 3000 m
+TRIM_ALTITUDE_M = 3000.0
+DEFAULT_DURATION_S = 120.0
+DEFAULT_FDM_RATE_HZ = 120
+DEFAULT_CONTROL_RATE_HZ = 60  # choice: integer divisor of the FDM rate; 60 Hz lets the ESO run faster than 40
+CSV_COLUMNS = ("t", "V", "alpha", "beta", "p", "q", "r", "phi", "theta", "psi", "x", "y", "h",
+               "V_cmd", "phi_cmd", "theta_cmd", "psi_cmd", "throttle", "elevator", "aileron", "rudder",
+               "w1_phi", "w1_theta", "w1_psi", "w1_hat_phi", "w1_hat_theta", "w1_hat_psi",
+               "w2_p", "w2_q", "w2_r", "w2_hat_p", "w2_hat_q", "w2_hat_r")
+# Command timeline (choice): (start time s, V_cmd m/s, phi_cmd deg, theta offset from trim deg,
+# heading change deg or None = bank only). ~120 s: bank +-30, pitch +-5, heading +90,
+# speed 150 -> 130 -> 170.
+COMMAND_TIMELINE = (
+    (0.0, 150.0, 0.0, 0.0, None),
+    (3.0, 150.0, 30.0, 0.0, None),
+    (13.0, 150.0, -30.0, 0.0, None),
+    (23.0, 150.0, 0.0, 0.0, None),
+    (30.0, 150.0, 0.0, 5.0, None),
+    (37.0, 150.0, 0.0, -5.0, None),
+    (44.0, 150.0, 0.0, 0.0, None),
+    (50.0, 150.0, 0.0, 0.0, 90.0),
+    (85.0, 130.0, 0.0, 0.0, 90.0),
+    (102.0, 170.0, 0.0, 0.0, 90.0),
+)
+
+
+def command_sequence(t_s, theta0_rad: float, psi0_rad: float, timeline=COMMAND_TIMELINE) -> np.ndarray:
+    """Commands [V_cmd, phi_cmd, theta_cmd, psi_cmd] at times ``t_s`` (T,) -> (T, 4)."""
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    starts = np.array([row[0] for row in timeline])
+    idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(timeline) - 1)
+    out = np.empty((t.size, 4))
+    for j, (_, V, phi, dth, dpsi) in enumerate(timeline):
+        sel = idx == j
+        out[sel, 0] = V
+        out[sel, 1] = phi * DEG_TO_RAD
+        out[sel, 2] = theta0_rad + dth * DEG_TO_RAD
+        out[sel, 3] = np.nan if dpsi is None else float(att.wrap_pi(psi0_rad + dpsi * DEG_TO_RAD))
+    return out
+
+
+def run_inner_loop(fdm_kind: str = "analytic", duration_s: float = DEFAULT_DURATION_S,
+                   fdm_rate_hz: int = DEFAULT_FDM_RATE_HZ, control_rate_hz: int = DEFAULT_CONTROL_RATE_HZ,
+                   use_eso: bool = True, gains: InnerLoopGains | None = None, disturbances=None,
+                   timeline=COMMAND_TIMELINE):
+    """Fly one aircraft through the command sequence; return a dict of recorded arrays.
+
+    The true w2 recorded at control step k is what the ESO sees: the FDM's [p,q,r]_dot at
+    t_k plus the rate-sensor disturbance's derivative, minus the nominal f + G u evaluated
+    at the measured state with the surfaces held over the previous interval. On a backend
+    without kinematic disturbances, w1 is injected as the equivalent body moment
+    (``disturbance.equivalent_moment_nm``), recorded as true w1 = 0 (its effect is in w2).
+    """
+    from aircraft.disturbance import DisturbanceConfig, equivalent_moment_nm
+    from aircraft.fdm import FDMError, make_fdm
+    from aircraft.params import load_aircraft
+
+    dist = DisturbanceConfig() if disturbances is None else disturbances
+    if fdm_rate_hz % control_rate_hz:
+        raise ValueError(f"control rate {control_rate_hz} Hz must divide the FDM rate {fdm_rate_hz} Hz")
+    ratio = fdm_rate_hz // control_rate_hz
+    dt_f = 1.0 / fdm_rate_hz
+    dt_c = ratio * dt_f
+    params = load_aircraft("a4")
+    fdm = make_fdm(fdm_kind, 1, dt_f, aero_scale=dist.aero_scale)
+    kinematic = bool(getattr(fdm, "supports_kinematic_disturbance", False))
+    trim = fdm.reset(np.array([TRIM_SPEED_MPS]), np.array([TRIM_ALTITUDE_M]), np.zeros(1), np.zeros(1), np.zeros(1))
+    X = fdm.state()
+    theta0, psi0 = float(X[0, S.theta]), float(X[0, S.psi])
+    loop = InnerLoop(1, params, dt_c, gains=gains, use_eso=use_eso)
+    Xm = X.copy()
+    Xm[:, RATES] += dist.rate_sensor_rps(0.0)
+    loop.reset(Xm, trim)
+    n_ctrl = int(round(duration_s / dt_c))
+    rec = {k: np.full((n_ctrl, w), np.nan) for k, w in (
+        ("X", 12), ("cmd", 4), ("u", 4), ("w1", 3), ("w1_seen", 3), ("w1_hat", 3), ("w2", 3), ("w2_hat", 3),
+        ("z1_err", 3), ("z2_err", 3), ("x1d", 3), ("V_ref", 1), ("chi", 1), ("flags", N_FLAGS),
+        ("thrust", 1), ("F_T0", 1), ("F_T", 1))}
+    rec["t"] = np.arange(n_ctrl) * dt_c
+    u_prev = trim.copy()
+    status = "ok"
+    k_done = 0
+    w_zero = np.zeros((1, 3))
+    try:
+        for k in range(n_ctrl):
+            tick0 = k * ratio
+            t = tick0 * dt_f
+            X = fdm.state()
+            d_s = dist.rate_sensor_rps(t)
+            Xm = X.copy()
+            Xm[:, RATES] += d_s
+            cmd = command_sequence(t, theta0, psi0, timeline)
+            terms = loop.model_terms(Xm)
+            f, G = terms[0], terms[1]
+            w2_true = (fdm.angular_accel_rps2() + dist.rate_sensor_rate_rps2(t)
+                       - f - np.einsum("nij,nj->ni", G, u_prev[:, 1:]))
+            U = loop.update(t, Xm, cmd, terms=terms)
+            gx = att.euler_rate_matrix(X[:, S.phi], X[:, S.theta])
+            w1 = dist.w1_rps(t)[None, :]
+            rec["X"][k] = X[0]
+            rec["cmd"][k] = cmd[0]
+            rec["u"][k] = U[0]
+            rec["w1"][k] = w1[0] if kinematic else 0.0
+            rec["w1_seen"][k] = (w1 if kinematic else w_zero)[0] - gx[0] @ d_s
+            rec["w1_hat"][k] = loop.w1_hat[0]
+            rec["w2"][k] = w2_true[0]
+            rec["w2_hat"][k] = loop.w2_hat[0]
+            rec["z1_err"][k] = loop.z1[0] - Xm[0, ATTITUDE]
+            rec["z2_err"][k] = loop.z2[0] - Xm[0, RATES]
+            rec["x1d"][k] = loop.x1d[0]
+            rec["V_ref"][k] = loop.V_ref[0]
+            rec["chi"][k] = loop.chi_V[0]
+            rec["flags"][k] = loop._flags[0]
+            rec["thrust"][k] = fdm.thrust_n()[0]
+            rec["F_T0"][k], rec["F_T"][k] = loop.thrust_demand_n[0]
+            u_prev = U
+            for j in range(ratio):
+                tj = (tick0 + j) * dt_f
+                w1j = dist.w1_rps(tj)[None, :]
+                if kinematic:
+                    fdm.set_kinematic_disturbance(w1j)
+                elif dist.w1_on:
+                    Xj = fdm.state()
+                    fdm.set_disturbance_moment(equivalent_moment_nm(
+                        w1j, Xj[:, S.phi], Xj[:, S.theta], params.inertia_kgm2))
+                fdm.step(U, 1)
+            k_done = k + 1
+    except FDMError as exc:
+        status = f"FDMError: {exc}"
+        k_done = k
+    for key in list(rec):
+        rec[key] = rec[key][:k_done]
+    rec.update(status=status, fdm=fdm_kind, use_eso=use_eso, dt_control_s=dt_c, dt_fdm_s=dt_f,
+               kinematic_w1=kinematic, params=params, theta0=theta0, psi0=psi0,
+               gains=loop.gains, disturbances=dist)
+    return rec
+
+
+def _rms(a, axis=0):
+    a = np.asarray(a, dtype=float)
+    if a.size == 0 or np.all(np.isnan(a)):
+        return float("nan")
+    return np.sqrt(np.nanmean(a ** 2, axis=axis))
+
+
+def summarize(rec) -> dict:
+    """RMS tracking errors per channel, ESO errors over the second half, limit usage."""
+    X, cmd, t = rec["X"], rec["cmd"], rec["t"]
+    dt = rec["dt_control_s"]
+    lim = rec["params"].limits
+    bank_only = np.isnan(cmd[:, 3])
+    e_phi = np.where(bank_only, X[:, S.phi] - cmd[:, 1], np.nan)
+    e_psi = np.where(bank_only, np.nan, att.wrap_pi(X[:, S.psi] - np.nan_to_num(cmd[:, 3])))
+    track = {
+        "V_mps": float(_rms(X[:, S.V] - cmd[:, 0])),
+        "phi_rad": float(_rms(e_phi)),
+        "theta_rad": float(_rms(X[:, S.theta] - cmd[:, 2])),
+        "psi_rad": float(_rms(e_psi)),
+    }
+    x1d = rec["x1d"]
+    track_ref = {
+        "V_mps": float(_rms(X[:, S.V] - rec["V_ref"][:, 0])),
+        "phi_rad": float(_rms(X[:, S.phi] - x1d[:, 0])),
+        "theta_rad": float(_rms(X[:, S.theta] - x1d[:, 1])),
+    }
+    half = t >= 0.5 * (t[-1] if t.size else 0.0)
+    names1, names2 = ("phi", "theta", "psi"), ("p", "q", "r")
+    e1 = _rms(rec["w1_hat"][half] - rec["w1"][half]) if half.any() else np.full(3, np.nan)
+    e1s = _rms(rec["w1_hat"][half] - rec["w1_seen"][half]) if half.any() else np.full(3, np.nan)
+    e2 = _rms(rec["w2_hat"][half] - rec["w2"][half]) if half.any() else np.full(3, np.nan)
+    flags = rec["flags"].astype(bool) if rec["flags"].size else np.zeros((0, N_FLAGS), bool)
+    u = rec["u"]
+    surf = u[:, 1:]
+    at_lim = (surf <= lim.lower_rad + 1e-12) | (surf >= lim.upper_rad - 1e-12)
+    thr = u[:, 0]
+    limits = {
+        "surface_travel_limit_s": {n: float(flags[:, i].sum() * dt) for i, n in enumerate(("elevator", "aileron", "rudder"))},
+        "surface_at_limit_s": {n: float(at_lim[:, i].sum() * dt) for i, n in enumerate(("elevator", "aileron", "rudder"))},
+        "surface_rate_limit_s": {n: float(flags[:, 3 + i].sum() * dt) for i, n in enumerate(("elevator", "aileron", "rudder"))},
+        "thrust_demand_saturated_s": float(flags[:, 6].sum() * dt),
+        "throttle_at_limit_s": float(((thr <= 0.0) | (thr >= 1.0)).sum() * dt),
+        "surfaces_within_limits": bool(np.all(surf >= lim.lower_rad - 1e-12) and np.all(surf <= lim.upper_rad + 1e-12)),
+        "throttle_within_limits": bool(np.all((thr >= 0.0) & (thr <= 1.0))),
+    }
+    limits["any_limit_hit"] = bool(flags.any() or limits["throttle_at_limit_s"] > 0)
+    g = rec["gains"]
+    return {
+        "status": rec["status"],
+        "fdm": rec["fdm"],
+        "use_eso": rec["use_eso"],
+        "duration_s": float(t[-1] + dt) if t.size else 0.0,
+        "control_rate_hz": round(1.0 / dt, 6),
+        "fdm_rate_hz": round(1.0 / rec["dt_fdm_s"], 6),
+        "w1_injection": "kinematic (Euler-angle rates)" if rec["kinematic_w1"] else
+                        "equivalent body moment J g(x1)^-1 w1 * k_w1 (true w1 logged as 0, effect in w2)",
+        "eso_bandwidth_scale": g.eso_bandwidth_scale,
+        "speed_observer": bool(g.speed_observer and rec["use_eso"]),
+        "rms_tracking_error_vs_command": track,
+        "rms_tracking_error_vs_filtered_reference": track_ref,
+        "rms_eso_error_second_half": {
+            "w1_vs_injected_rps": {n: float(v) for n, v in zip(names1, np.atleast_1d(e1))},
+            "w1_vs_seen_rps": {n: float(v) for n, v in zip(names1, np.atleast_1d(e1s))},
+            "w2_rps2": {n: float(v) for n, v in zip(names2, np.atleast_1d(e2))},
+        },
+        "max_abs_chi_V_mps": float(np.max(np.abs(rec["chi"]))) if rec["chi"].size else 0.0,
+        "limits": limits,
+        "notes": {
+            "w1_seen": "w1 - g(x1) d_sensor: with disturbed rate measurements the ESO's z3 can only "
+                       "estimate this combination (x1_dot = g (x2_meas - d) + w1)",
+            "w2": "FDM [p,q,r]_dot + d_sensor_dot - (f + G u) of the nominal model at the measured "
+                  "state, u = surfaces held over the previous control interval",
+        },
+    }
+
+
+def _atomic_write_bytes(path, data: bytes) -> None:
+    import os
+    import tempfile
+
+    path = str(path)
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_outputs(rec, out_dir) -> dict:
+    """Write inner_loop.csv, summary.json and the Figure 1/2 PNGs atomically; return the summary."""
+    import io
+    import json
+    from pathlib import Path
+
+    from aircraft import plots
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cols = np.column_stack([rec["t"], rec["X"], rec["cmd"], rec["u"], rec["w1"], rec["w1_hat"],
+                            rec["w2"], rec["w2_hat"]]) if rec["t"].size else np.zeros((0, len(CSV_COLUMNS)))
+    buf = io.StringIO()
+    buf.write(",".join(CSV_COLUMNS) + "\n")
+    if cols.size:
+        np.savetxt(buf, cols, delimiter=",", fmt="%.10g")
+    _atomic_write_bytes(out / "inner_loop.csv", buf.getvalue().encode())
+    summary = summarize(rec)
+    _atomic_write_bytes(out / "summary.json", (json.dumps(summary, indent=2, allow_nan=True) + "\n").encode())
+    for name, fig in (("fig1_eso_observation_error.png", plots.figure1_observation_error(rec)),
+                      ("fig2_disturbance_estimates.png", plots.figure2_disturbances(rec))):
+        b = io.BytesIO()
+        fig.savefig(b, format="png", dpi=110)
+        plots.close(fig)
+        _atomic_write_bytes(out / name, b.getvalue())
+    return summary
+
+
+def _parser():
+    import argparse
+
+    class _OneLineParser(argparse.ArgumentParser):
+        def error(self, message):
+            import sys
+
+            sys.stderr.write(f"aircraft.inner_loop: error: {message}\n")
+            raise SystemExit(2)
+
+    p = _OneLineParser(prog="python -m aircraft.inner_loop",
+                       description="Fly one A4 through the inner-loop command sequence with the Section-4 disturbances.")
+    p.add_argument("--fdm", choices=("analytic", "jsbsim"), default="analytic")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--no-eso", action="store_true", help="plain backstepping (no disturbance feedback)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION_S, help="seconds (default 120)")
+    p.add_argument("--fdm-rate", type=int, default=DEFAULT_FDM_RATE_HZ, help="Hz (default 120)")
+    p.add_argument("--control-rate", type=int, default=DEFAULT_CONTROL_RATE_HZ, help="Hz, divides the FDM rate (default 60)")
+    p.add_argument("--eso-bandwidth-scale", type=float, default=eso_mod.PAPER_BANDWIDTH_SCALE,
+                   help="ESO bandwidth scale s (1 = the paper's eta = 1)")
+    return p
+
+
+def main(argv=None) -> int:
+    import sys
+
+    p = _parser()
+    a = p.parse_args(argv)
+    try:
+        if not (np.isfinite(a.duration) and a.duration > 0):
+            raise ValueError(f"--duration {a.duration!r}: expected a time > 0 s")
+        if a.fdm_rate <= 0 or a.control_rate <= 0:
+            raise ValueError(f"--fdm-rate {a.fdm_rate} / --control-rate {a.control_rate}: expected positive integers")
+        if a.fdm_rate % a.control_rate:
+            raise ValueError(f"--control-rate {a.control_rate} Hz must divide --fdm-rate {a.fdm_rate} Hz")
+        gains = InnerLoopGains(eso_bandwidth_scale=a.eso_bandwidth_scale)
+    except ValueError as exc:
+        sys.stderr.write(f"aircraft.inner_loop: error: {exc}\n")
+        return 2
+    rec = run_inner_loop(a.fdm, a.duration, a.fdm_rate, a.control_rate, use_eso=not a.no_eso, gains=gains)
+    try:
+        summary = write_outputs(rec, a.out)
+    except OSError as exc:
+        sys.stderr.write(f"aircraft.inner_loop: error: cannot write to {a.out!r}: {exc}\n")
+        return 2
+    tr = summary["rms_tracking_error_vs_command"]
+    print(f"{summary['status']}: RMS V {tr['V_mps']:.3f} m/s, phi {np.degrees(tr['phi_rad']):.3f} deg, "
+          f"theta {np.degrees(tr['theta_rad']):.3f} deg, psi {np.degrees(tr['psi_rad']):.3f} deg -> {a.out}")
+    return 0 if summary["status"] == "ok" else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
