@@ -95,6 +95,25 @@ class FleetFDM(Protocol):
     supports_kinematic_disturbance: bool
 
 
+@runtime_checkable
+class LinearizableFDM(FleetFDM, Protocol):
+    """A :class:`FleetFDM` that can also evaluate its state derivative at a given state.
+
+    Optional extension (issue 3, item 5): :mod:`aircraft.linearize` differentiates
+    :meth:`derivative_at` numerically, which works the same way on every backend.
+    """
+
+    def derivative_at(self, X: np.ndarray, controls: np.ndarray) -> np.ndarray:
+        """State derivative Ẋ (N, 12) of the disturbance-free airframe at state ``X``
+        (N, 12) with ``controls`` (N, 4) held, in ``STATE_NAMES`` order and SI units.
+
+        Surfaces sit at their (clipped) commanded angles, no actuator lag; thrust is the
+        engine's steady thrust at the commanded throttle and the current V and h
+        (quasi-steady engine). The state does not move; the fleet must be
+        :meth:`reset` again before it is stepped.
+        """
+
+
 def make_fdm(kind: str, n: int, dt_s: float, aero_scale: float | dict = 1.5, **options) -> FleetFDM:
     """Build a fleet FDM backend by name: ``"analytic"`` or ``"jsbsim"``.
 

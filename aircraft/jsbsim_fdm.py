@@ -69,6 +69,12 @@ _MOMENT_PROPS = tuple(disturbance_property(name) for name in DISTURBANCE_MOMENTS
 _NORM_CMD_PROPS = ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm", "fcs/aileron-cmd-norm",
                    "fcs/roll-trim-cmd-norm", "fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm")
 _THRUST_PROP = "propulsion/engine/thrust-lbs"
+# Read by JSBSimFleet.derivative_at: body accelerations (ft/s²), body angular accelerations,
+# Euler-angle rates (rad/s), north/east/up velocities (ft/s).
+_DERIV_PROPS = ("accelerations/udot-ft_sec2", "accelerations/vdot-ft_sec2",
+                "accelerations/wdot-ft_sec2", *_ACCEL_PROPS, "velocities/phidot-rad_sec",
+                "velocities/thetadot-rad_sec", "velocities/psidot-rad_sec",
+                "velocities/v-north-fps", "velocities/v-east-fps", "velocities/h-dot-fps")
 _TWO_PI = 2.0 * math.pi
 _WRAP_COLS = [S.psi, S.y]  # raw columns unwrapped in _read_state: psi, longitude
 
@@ -569,6 +575,72 @@ class JSBSimFleet:
         """The ``jsbsim.FGFDMExec`` of aircraft ``i`` (0-based), e.g. for
         ``jsbsim.FGLinearization``; its units are JSBSim's own (ft, lbf, deg)."""
         return self._fdms[i]
+
+    def derivative_at(self, X: np.ndarray, controls: np.ndarray, n_eval: int = 2) -> np.ndarray:
+        """State derivative Ẋ (N, 12) at state ``X`` (N, 12) with ``controls`` (N, 4) held
+        (:class:`~aircraft.fdm.LinearizableFDM`; used by :mod:`aircraft.linearize`).
+
+        Each instance is placed at ``X`` (``ic/*``, ``run_ic``), its engine put in its
+        running state at the commanded throttle, and evaluated ``n_eval`` times with
+        integration suspended (``aero/alphadot`` feeds Cmα̇ from the previous evaluation,
+        so it needs a second pass). JSBSim's body accelerations u̇, v̇, ẇ are turned into
+        the paper's wind-axis V̇, α̇, β̇ (eq. 1); ṗ, q̇, ṙ, the Euler-angle rates and the
+        north/east/up velocities are JSBSim's own. Surfaces reach their commanded angle
+        at once (actuators bypass their rate limit during ``run_ic``); with integration
+        suspended the turbine sits at its steady thrust for the throttle. The fleet must
+        be :meth:`reset` before it is stepped again.
+        """
+        X = np.asarray(X, dtype=float)
+        U = np.asarray(controls, dtype=float)
+        if X.shape != (self.n, N_STATE) or U.shape != (self.n, N_CONTROL):
+            raise ValueError(f"X and controls must have shapes ({self.n}, {N_STATE}) and "
+                             f"({self.n}, {N_CONTROL}), got {X.shape} and {U.shape}")
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(U))):
+            raise ValueError("derivative_at: X or controls contain NaN/inf; expected finite values")
+        self._fresh = False
+        self._trimmed = False
+        lat, lon, _ = self.frame.to_geodetic(X[:, S.x], X[:, S.y], X[:, S.h])
+        raw = np.empty((self.n, len(_DERIV_PROPS)))
+        for i, fdm in enumerate(self._fdms):
+            ic = {"ic/vt-fps": X[i, S.V] * M_TO_FT, "ic/alpha-rad": X[i, S.alpha],
+                  "ic/beta-rad": X[i, S.beta], "ic/p-rad_sec": X[i, S.p],
+                  "ic/q-rad_sec": X[i, S.q], "ic/r-rad_sec": X[i, S.r],
+                  "ic/phi-rad": X[i, S.phi], "ic/theta-rad": X[i, S.theta],
+                  "ic/psi-true-rad": X[i, S.psi], "ic/lat-geod-rad": lat[i],
+                  "ic/long-gc-rad": lon[i], "ic/h-sl-ft": X[i, S.h] * M_TO_FT,
+                  "gear/gear-cmd-norm": 0.0}
+            for name, v in ic.items():
+                fdm[name] = float(v)
+            for name in _NORM_CMD_PROPS:
+                fdm[name] = 0.0
+            self._set_cmd[i][0](float(np.clip(U[i, 0], 0.0, 1.0)))
+            for setter, u in zip(self._set_cmd[i][1:], U[i, 1:]):
+                setter(float(u))
+            fdm.run_ic()
+            # init_running resumes integration itself, so it comes before the suspend.
+            fdm.get_propulsion().init_running(-1)
+            fdm.suspend_integration()
+            for _ in range(n_eval):
+                fdm.run()
+            raw[i] = [fdm[name] for name in _DERIV_PROPS]
+        self._psi_prev = X[:, S.psi].copy()
+        self._read_state()
+        V, alpha, beta = X[:, S.V], X[:, S.alpha], X[:, S.beta]
+        u = V * np.cos(alpha) * np.cos(beta)
+        v = V * np.sin(beta)
+        w = V * np.sin(alpha) * np.cos(beta)
+        ud, vd, wd = (raw[:, k] * FT_TO_M for k in range(3))
+        Vd = (u * ud + v * vd + w * wd) / V
+        Xd = np.empty((self.n, N_STATE))
+        Xd[:, S.V] = Vd
+        Xd[:, S.alpha] = (u * wd - w * ud) / (u * u + w * w)
+        Xd[:, S.beta] = (vd * V - v * Vd) / (V * V * np.cos(beta))
+        Xd[:, S.p:S.r + 1] = raw[:, 3:6]
+        Xd[:, S.phi:S.psi + 1] = raw[:, 6:9]
+        # Shared-frame rates: north, east, up (the frame's metric differs from the local
+        # one by (R + h0) / (R + h) ~ 1e-4 % at 3 km; neglected).
+        Xd[:, S.x:S.h + 1] = raw[:, 9:12] * FT_TO_M
+        return Xd
 
     # -- disturbances -------------------------------------------------------------------
     def set_disturbance_moment(self, moment_nm: np.ndarray) -> None:
