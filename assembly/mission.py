@@ -133,7 +133,7 @@ class Mission:
             events.append((t, i + 1, "path_planned", f"{path.word} {path.length:.0f} m to M{res.assignment[i] + 1}"))
         for i, j, c in res.exempt_crossings:
             events.append((t, 0, "paths_cross", f"U{i + 1} and U{j + 1} (fixed) at x = {c.x_m:.0f} m, y = {c.y_m:.0f} m"))
-        events += self.guidance.start_assembly(t, res.paths)
+        events += self.guidance.start_assembly(t, res.paths, res.assignment)
         return events
 
     # ------------------------------------------------------------------ the loop
@@ -296,7 +296,9 @@ class Mission:
         X = rec.X[sel]
         errs, vs, att = [], [], []
         for Xk in X:
-            rms, _ = consensus.formation_error(Xk, f.tight_offsets_m, f.track_point_a_m, f.track_point_b_m)
+            # the tight offsets reordered by the allocation (offsets are listed per assembly point)
+            rms, _ = consensus.formation_error(Xk, self.guidance.tight_offsets_m, f.track_point_a_m,
+                                               f.track_point_b_m)
             errs.append(rms)
             vs.append(np.ptp(Xk[:, S.V]))
             a = Xk[:, ATTITUDE]

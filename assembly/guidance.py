@@ -1,0 +1,258 @@
+"""Fleet guidance: phase laws + path following + potential field -> inner-loop commands.
+
+Each guidance step :meth:`FleetGuidance.step` (1) runs the path follower for every aircraft
+(the Dubins path to the assembly point, continued straight along the formation heading:
+the loose-formation route), (2) advances the :class:`~assembly.phases.PhaseMachine`, (3)
+forms each aircraft's command by the law of its phase (boolean masks, no per-aircraft
+branches), (4) adds the repulsion F of the potential field to the commanded velocity
+vector (Section 3.2) and (5) clips the speed to [V_min, V_max].
+
+Command layout (the inner loop's): ``cmd (N, 4) = [V_cmd m/s, phi_cmd rad, theta_cmd rad,
+psi_cmd rad]``; the inner loop banks ``phi_ref = clip(phi_cmd + K_psi_phi wrap(psi_cmd -
+psi), +-bank_limit)`` and ``psi_cmd = NaN`` means bank only.
+
+Phase laws
+----------
+STANDBY         straight and level: initial speed and heading, altitude held (phi_cmd 0).
+POINT_ASSEMBLY  path follower (bank command, psi_cmd NaN; flight path from the follower);
+                speed: time-coordinated arrival (consensus.coordinated_arrival_speed), and
+                at least V_h once someone has arrived (Section 3.4: the aircraft behind
+                catch up).
+HOLDING,        loose-formation route = the path's straight continuation through the own
+ACCOMPANYING    assembly point along the formation heading: phi_cmd = 0 (Section 3.4) and
+                psi_cmd = the follower's line heading; altitude held at the point's;
+                speed V_ig2 = V_h - sum_{j arrived} a K_V (V_i - V_j).
+TIGHT,          Section 3.5 virtual-centre laws (consensus.tight_commands) with the desired
+COMPLETE        offsets compressed loose -> tight over compression_time_s.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from aircraft.state import S, check_fleet_state
+from assembly import consensus
+from assembly import path_following as pf
+from assembly.apf import blend_velocity
+from assembly.phases import Phase, PhaseMachine
+
+RIGHT_OF_WAY_GAIN = 2.0  # choice ("rule of the air"): the horizontal repulsion F_xy is
+#   turned towards starboard by adding RIGHT_OF_WAY_GAIN * F_xy rotated by -90 deg of heading
+#   (2.0 = 63 deg). Rotation is linear, so this equals rotating every pair's repulsion: the
+#   two pushes of a pair stay opposite (no net drift), a head-on pair both turn right, and
+#   a mirror-symmetric pair (aircraft 2 and 3), for which F alone only opposes the motion
+#   and never lets them pass, circulates round each other: one passes ahead of the other.
+ALTITUDE_HOLD_TIME_CONSTANT_S = 10.0  # choice: STANDBY altitude hold gamma = dh / (V tau)
+
+
+class GuidanceOutput(NamedTuple):
+    cmd: np.ndarray  # (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd]
+    events: list  # [(t_s, aircraft 1..N or 0 = fleet, event, detail)]
+    remaining_m: np.ndarray  # (N,) remaining Dubins length (NaN before allocation)
+    T_star_s: float  # predicted coordinated arrival time to go (0 when nobody is en route)
+    V_h_mps: float  # the Section 3.4 reference speed in force
+
+
+def right_of_way_force(F: np.ndarray, gain: float = RIGHT_OF_WAY_GAIN) -> np.ndarray:
+    """The starboard ("rule of the air") component added to the repulsion, (N, 3) m/s.
+
+    Parameters
+    ----------
+    F : (N, 3) repulsion (m/s), x north, y east, h up
+
+    Returns
+    -------
+    (N, 3): ``gain [F_y, -F_x, 0]``, F_xy turned by -90 deg of heading (a repulsion pointing
+    south, from an aircraft ahead of a north-flying one, gives a push east: to its right).
+    """
+    F = np.asarray(F, dtype=float)
+    return gain * np.column_stack([F[:, 1], -F[:, 0], np.zeros(F.shape[0])])
+
+
+def apply_potential_field(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_WAY_GAIN):
+    """Blend the repulsion into a commanded velocity vector (Section 3.2; choice: vector sum).
+
+    v = V_cmd [cos g cos psi, cos g sin psi, sin g] + F + F_right; returns |v|, its heading and
+    its flight-path angle. Where F = 0 the inputs come back unchanged (heading wrapped).
+
+    Returns
+    -------
+    V (N,) m/s (not clipped), psi (N,) rad, gamma (N,) rad
+    """
+    F = np.asarray(F, dtype=float)
+    active = np.any(F != 0.0, axis=1)
+    V = np.array(V_cmd, dtype=float, copy=True)
+    psi = consensus.wrap_pi(psi_dir)
+    gam = np.array(gamma_cmd, dtype=float, copy=True)
+    if active.any():
+        Ft = F + right_of_way_force(F, gain)
+        b = blend_velocity(V, psi, gam, Ft)
+        V = np.where(active, b.speed_mps, V)
+        psi = np.where(active, b.heading_rad, psi)
+        gam = np.where(active, b.pitch_rad, gam)
+    return V, psi, gam
+
+
+class FleetGuidance:
+    """The guidance layer of the whole fleet (state: follower arc lengths, phase machine).
+
+    Parameters
+    ----------
+    scenario : assembly.scenario.Scenario
+    right_of_way_gain : float, see :data:`RIGHT_OF_WAY_GAIN`
+
+    Usage
+    -----
+    ``g = FleetGuidance(sc)``; once allocation is done ``events = g.start_assembly(t, paths)``;
+    every guidance step ``out = g.step(t, X, A, F)`` (``A`` the (N, N) adjacency or a
+    ``Topology``; ``F`` the (N, 3) repulsion in m/s) and send ``out.cmd`` to the inner loop.
+    """
+
+    def __init__(self, scenario, right_of_way_gain: float = RIGHT_OF_WAY_GAIN):
+        self.sc = scenario
+        self.n = scenario.n
+        self.machine = PhaseMachine(self.n, scenario)
+        self.right_of_way_gain = float(right_of_way_gain)
+        self.V_min = scenario.speeds.V_min_mps
+        self.V_max = scenario.speeds.V_max_mps
+        self.standby_speed_mps = np.asarray(scenario.aircraft.speed_mps, dtype=float).copy()
+        self.standby_heading_rad = np.asarray(scenario.aircraft.yaw_rad, dtype=float).copy()
+        self.standby_altitude_m = np.asarray(scenario.aircraft.position_m, dtype=float)[:, 2].copy()
+        self.tracks: pf.FleetTracks | None = None
+        self.points_m: np.ndarray | None = None
+        self._s_prev: np.ndarray | None = None
+        self.loose_offsets_m = np.asarray(scenario.formation.loose_offsets_m, dtype=float).copy()
+        self.tight_offsets_m = np.asarray(scenario.formation.tight_offsets_m, dtype=float).copy()
+
+    # ------------------------------------------------------------------ set-up
+    @property
+    def phase(self) -> np.ndarray:
+        return self.machine.phase
+
+    def start_assembly(self, t: float, paths: Sequence, assignment=None) -> list:
+        """Points allocated, paths planned: every aircraft starts POINT_ASSEMBLY.
+
+        Parameters
+        ----------
+        paths : N ``DubinsPath`` (aircraft order), each ending at its assembly point
+        assignment : (N,) int, 0-based point of each aircraft (``AllocationResult.assignment``);
+            None = identity. Offsets are per point, so aircraft i flies offset[assignment[i]].
+        """
+        if len(paths) != self.n:
+            raise ValueError(f"start_assembly: {len(paths)} paths for {self.n} aircraft")
+        a = np.arange(self.n) if assignment is None else np.asarray(assignment, dtype=int)
+        if sorted(a.tolist()) != list(range(self.n)):
+            raise ValueError(f"start_assembly: assignment {a.tolist()}: expected a permutation of 0..{self.n - 1}")
+        self.loose_offsets_m = np.asarray(self.sc.formation.loose_offsets_m, dtype=float)[a]
+        self.tight_offsets_m = np.asarray(self.sc.formation.tight_offsets_m, dtype=float)[a]
+        self.tracks = pf.build_tracks(paths, self.sc.path_following.sample_step_m)
+        ends = np.array([p.end for p in paths])
+        self.points_m = np.column_stack([ends[:, 0], ends[:, 1], [p.h_goal_m for p in paths]])
+        self._s_prev = None
+        return self.machine.start_assembly(t, a)
+
+    # ------------------------------------------------------------------ one step
+    def step(self, t: float, X: np.ndarray, A, F: np.ndarray | None = None,
+             theta_trim_rad: np.ndarray | None = None) -> GuidanceOutput:
+        """Advance the phases and compute the fleet's commands.
+
+        Parameters
+        ----------
+        t : float, s
+        X : (N, 12) fleet state
+        A : (N, N) adjacency (``A[i, j]``: i uses j) or an object with attribute ``A``
+        F : (N, 3) repulsion, m/s (None = 0)
+        theta_trim_rad : (N,), trim pitch theta_i0. Default (choice): alpha cos(phi), the
+            pitch of level flight at the current alpha, so theta_cmd = that + gamma_cmd is a
+            flight-path command at any speed.
+
+        Returns
+        -------
+        GuidanceOutput
+        """
+        X = check_fleet_state(X)
+        n = self.n
+        A = np.asarray(getattr(A, "A", A), dtype=float)
+        F = np.zeros((n, 3)) if F is None else np.asarray(F, dtype=float)
+        th0 = (X[:, S.alpha] * np.cos(X[:, S.phi]) if theta_trim_rad is None
+               else np.asarray(theta_trim_rad, dtype=float))
+        V, psi, h = X[:, S.V], X[:, S.psi], X[:, S.h]
+        ph = self.machine.phase
+        events: list = []
+
+        # defaults = STANDBY: straight and level at the initial speed and heading
+        V_c = self.standby_speed_mps.copy()
+        phi_c = np.zeros(n)
+        gam_c = np.clip((self.standby_altitude_m - h) / (np.maximum(V, 1.0) * ALTITUDE_HOLD_TIME_CONSTANT_S),
+                        -self.sc.dubins.max_climb_angle_rad, self.sc.dubins.max_climb_angle_rad)
+        psi_c = self.standby_heading_rad.copy()
+        psi_dir = psi_c.copy()
+        remaining = np.full(n, np.nan)
+        T_star, V_h = 0.0, consensus.reference_speed(self.machine.n_arrived, n, self.V_min, self.V_max)
+
+        if self.tracks is not None:
+            fc = pf.follow(self.tracks, X[:, S.x:S.h + 1], psi, V, self.sc.path_following, self._s_prev)
+            self._s_prev = fc.s_m
+            remaining = fc.remaining_m
+            dist = np.linalg.norm(X[:, S.x:S.h + 1] - self.points_m, axis=1)
+            events += self.machine.update(t, X, remaining, dist)
+            ph = self.machine.phase
+            arrived = self.machine.arrived
+            V_h = consensus.reference_speed(self.machine.n_arrived, n, self.V_min, self.V_max)
+
+            # POINT_ASSEMBLY: the follower's bank (psi_cmd NaN), time-coordinated speed
+            m = ph == Phase.POINT_ASSEMBLY
+            V_arr, T_star = consensus.coordinated_arrival_speed(remaining, m, self.V_min, self.V_max)
+            if arrived.any():
+                V_arr = np.maximum(V_arr, V_h)  # Section 3.4: the aircraft behind stay faster
+            V_c = np.where(m, V_arr, V_c)
+            phi_c = np.where(m, fc.bank_rad, phi_c)
+            psi_c = np.where(m, np.nan, psi_c)
+            psi_dir = np.where(m, fc.heading_rad, psi_dir)
+            gam_c = np.where(m, fc.flight_path_rad, gam_c)
+
+            # HOLDING / ACCOMPANYING: the loose route, phi = 0, altitude held, speed consensus
+            m = (ph == Phase.HOLDING) | (ph == Phase.ACCOMPANYING)
+            V_acc = consensus.accompany_speed(V, arrived, A, V_h, self.sc.gains.K_V)
+            V_c = np.where(m, V_acc, V_c)
+            phi_c = np.where(m, 0.0, phi_c)
+            psi_c = np.where(m, fc.heading_rad, psi_c)
+            psi_dir = np.where(m, fc.heading_rad, psi_dir)
+            gam_c = np.where(m, fc.flight_path_rad, gam_c)
+
+            # TIGHT / COMPLETE: Section 3.5 on the compressed offsets
+            m = ph >= Phase.TIGHT
+            if m.any():
+                f = self.sc.formation
+                off = self.desired_offsets(t)
+                tc = consensus.tight_commands(X, A, off, f.track_point_a_m, f.track_point_b_m, th0, V_h,
+                                              self.sc.gains)
+                V_c = np.where(m, tc[:, 0], V_c)
+                phi_c = np.where(m, tc[:, 1], phi_c)
+                psi_c = np.where(m, tc[:, 3], psi_c)
+                psi_dir = np.where(m, tc[:, 3], psi_dir)
+                gam_c = np.where(m, tc[:, 2] - th0, gam_c)
+
+        # Section 3.2: the repulsion acts in every phase after STANDBY
+        F = np.where((ph > Phase.STANDBY)[:, None], F, 0.0)
+        V_b, psi_b, gam_b = apply_potential_field(V_c, psi_dir, gam_c, F, self.right_of_way_gain)
+        dpsi = consensus.wrap_pi(psi_b - consensus.wrap_pi(psi_dir))
+        bank_only = np.isnan(psi_c)
+        # a heading deflection of a bank-only command goes into the bank as the inner loop would
+        phi_c = np.where(bank_only, phi_c + self.sc.gains.K_psi_phi * dpsi, phi_c)
+        psi_out = np.where(bank_only, np.nan, consensus.wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi))
+        cmd = np.column_stack([np.clip(V_b, self.V_min, self.V_max), phi_c, th0 + gam_b, psi_out])
+        return GuidanceOutput(cmd, events, remaining, T_star, V_h)
+
+    def commands(self, t: float, X: np.ndarray, A, F: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`step` returning only the (N, 4) command (events are then lost: prefer step)."""
+        return self.step(t, X, A, F).cmd
+
+    def desired_offsets(self, t: float) -> np.ndarray:
+        """Desired (forward, right, up) offsets at time t: loose until TIGHT, then compressed."""
+        t0 = self.machine.tight_start_s
+        if t0 is None:
+            return self.loose_offsets_m.copy()
+        return consensus.compressed_offsets(self.loose_offsets_m, self.tight_offsets_m, t - t0,
+                                            self.sc.formation.compression_time_s)

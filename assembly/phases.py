@@ -1,0 +1,187 @@
+"""The per-aircraft phase machine of the assembly mission (Sections 2.1, 3.3-3.5).
+
+Phases advance one way only; each transition is an event ``(t_s, aircraft, event, detail)``
+returned by :meth:`PhaseMachine.update` (aircraft 1..N as in the paper; 0 = the fleet).
+The fleet phase is the least advanced aircraft's.
+
+    STANDBY --start_assembly--> POINT_ASSEMBLY --arrived--> HOLDING (some still en route)
+    HOLDING / POINT_ASSEMBLY --all arrived--> ACCOMPANYING
+    ACCOMPANYING (every aircraft) --speed spread < accompany_settle_speed_mps for
+        accompany_settle_time_s--> TIGHT (all together)
+    TIGHT --compression done and RMS error < complete_position_error_m and
+        speed spread < complete_speed_spread_mps for complete_hold_s--> COMPLETE
+"""
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+
+from aircraft.state import S, check_fleet_state
+from assembly import consensus
+
+PATH_END_TOLERANCE_M = 1.0  # choice: remaining Dubins length at or below this counts as "at the path's end"
+
+
+class Phase(IntEnum):
+    STANDBY = 0
+    POINT_ASSEMBLY = 1
+    HOLDING = 2
+    ACCOMPANYING = 3
+    TIGHT = 4
+    COMPLETE = 5
+
+
+Event = tuple  # (t_s: float, aircraft: int (0 = fleet), event: str, detail: str)
+
+
+class PhaseMachine:
+    """Phase of every aircraft, arrival times, phase start times and the settle timers.
+
+    Parameters
+    ----------
+    n : int, number of aircraft
+    scenario : ``assembly.scenario.Scenario`` (uses ``phases``, ``formation``)
+
+    Attributes
+    ----------
+    phase : (N,) int array of :class:`Phase`
+    arrival_time_s : (N,) float, NaN until the aircraft arrives at its assembly point
+    phase_start_s : (N, len(Phase)) float, NaN for phases not (yet) entered
+    fleet_phase_start_s : dict Phase -> float, when the fleet phase first reached each phase
+    """
+
+    def __init__(self, n: int, scenario):
+        if int(n) != scenario.n:
+            raise ValueError(f"PhaseMachine: n = {n} but scenario {scenario.name!r} has {scenario.n} aircraft")
+        self.n = int(n)
+        self.cfg = scenario.phases
+        self.formation = scenario.formation
+        self.phase = np.full(self.n, int(Phase.STANDBY))
+        self.arrival_time_s = np.full(self.n, np.nan)
+        self.phase_start_s = np.full((self.n, len(Phase)), np.nan)
+        self.fleet_phase_start_s: dict[Phase, float] = {}
+        self._settle_since_s: float | None = None
+        self._complete_since_s: float | None = None
+        self._fleet_phase = Phase.STANDBY
+        self.tight_offsets_m = np.asarray(scenario.formation.tight_offsets_m, dtype=float).copy()
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def fleet_phase(self) -> Phase:
+        return Phase(int(self.phase.min()))
+
+    @property
+    def arrived(self) -> np.ndarray:
+        """(N,) bool: has reached its assembly point."""
+        return np.isfinite(self.arrival_time_s)
+
+    @property
+    def n_arrived(self) -> int:
+        return int(self.arrived.sum())
+
+    @property
+    def tight_start_s(self) -> float | None:
+        return self.fleet_phase_start_s.get(Phase.TIGHT)
+
+    def mask(self, *phases: Phase) -> np.ndarray:
+        """(N,) bool: aircraft in any of ``phases``."""
+        return np.isin(self.phase, [int(p) for p in phases])
+
+    # ------------------------------------------------------------------ transitions
+    def _set(self, t: float, idx: np.ndarray, new: Phase, events: list) -> None:
+        for i in np.flatnonzero(idx):
+            old = Phase(int(self.phase[i]))
+            if old >= new:
+                continue
+            self.phase[i] = int(new)
+            self.phase_start_s[i, int(new)] = t
+            events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}"))
+
+    def _fleet_events(self, t: float, events: list) -> None:
+        fp = self.fleet_phase
+        while self._fleet_phase < fp:  # one event per fleet phase entered, in order
+            self._fleet_phase = Phase(int(self._fleet_phase) + 1)
+            if self._fleet_phase == Phase.HOLDING and fp > Phase.HOLDING:
+                continue  # the fleet skips HOLDING when the last aircraft arrives directly
+            self.fleet_phase_start_s[self._fleet_phase] = t
+            events.append((t, 0, "fleet_phase", self._fleet_phase.name))
+
+    def start_assembly(self, t: float, assignment=None) -> list[Event]:
+        """Assembly command acknowledged and points allocated: STANDBY -> POINT_ASSEMBLY.
+
+        Parameters
+        ----------
+        assignment : (N,) int, 0-based point of each aircraft (None = identity). The
+            formation offsets are listed per POINT; aircraft i's offset is that of its point.
+        """
+        if assignment is not None:
+            a = np.asarray(assignment, dtype=int)
+            if sorted(a.tolist()) != list(range(self.n)):
+                raise ValueError(f"assignment {a.tolist()}: expected a permutation of 0..{self.n - 1}")
+            self.tight_offsets_m = np.asarray(self.formation.tight_offsets_m, dtype=float)[a]
+        events: list = []
+        self._set(t, self.phase == Phase.STANDBY, Phase.POINT_ASSEMBLY, events)
+        self._fleet_events(t, events)
+        return events
+
+    def update(self, t: float, X: np.ndarray, remaining_length_m: np.ndarray,
+               distance_to_point_m: np.ndarray) -> list[Event]:
+        """Advance the phases at time ``t``.
+
+        Parameters
+        ----------
+        t : float, s
+        X : (N, 12) fleet state
+        remaining_length_m : (N,) remaining Dubins path length, m (ignored once arrived)
+        distance_to_point_m : (N,) 3-D distance to the allocated assembly point, m
+
+        Returns
+        -------
+        list of events ``(t, aircraft, event, detail)``; each transition is reported once.
+        """
+        X = check_fleet_state(X)
+        L = np.asarray(remaining_length_m, dtype=float)
+        d = np.asarray(distance_to_point_m, dtype=float)
+        events: list = []
+        t = float(t)
+
+        # Section 3.3: arrival within the radius of the point, or at the path's end.
+        en_route = self.phase == Phase.POINT_ASSEMBLY
+        now = en_route & ((d <= self.cfg.arrival_radius_m) | (L <= PATH_END_TOLERANCE_M))
+        for i in np.flatnonzero(now):
+            self.arrival_time_s[i] = t
+            events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path {max(L[i], 0.0):.1f} m, "
+                                                     f"{int(self.arrived.sum())} of {self.n} arrived"))
+        if self.arrived.all():
+            # Section 3.4: all arrived -> the accompanying phase for everyone.
+            self._set(t, self.phase < Phase.ACCOMPANYING, Phase.ACCOMPANYING, events)
+        else:
+            self._set(t, now, Phase.HOLDING, events)
+
+        V = X[:, S.V]
+        spread = consensus.speed_spread(V)
+        if np.all(self.phase == Phase.ACCOMPANYING):
+            if spread < self.cfg.accompany_settle_speed_mps:
+                if self._settle_since_s is None:
+                    self._settle_since_s = t
+                if t - self._settle_since_s >= self.cfg.accompany_settle_time_s:
+                    self._set(t, np.ones(self.n, bool), Phase.TIGHT, events)
+            else:
+                self._settle_since_s = None
+        elif np.all(self.phase == Phase.TIGHT):
+            f = self.formation
+            rms, _ = consensus.formation_error(X, self.tight_offsets_m, f.track_point_a_m, f.track_point_b_m)
+            t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
+            ok = (t - t0 >= f.compression_time_s and rms < self.cfg.complete_position_error_m
+                  and spread < self.cfg.complete_speed_spread_mps)
+            if ok:
+                if self._complete_since_s is None:
+                    self._complete_since_s = t
+                if t - self._complete_since_s >= self.cfg.complete_hold_s:
+                    self._set(t, np.ones(self.n, bool), Phase.COMPLETE, events)
+                    events.append((t, 0, "complete", f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
+            else:
+                self._complete_since_s = None
+        self._fleet_events(t, events)
+        return events

@@ -1,0 +1,67 @@
+"""Time one guidance step (FleetGuidance.step) for N = 5 and N = 100 aircraft.
+
+    python scripts/bench_fleet_guidance.py
+
+Point assembly and tight phases; synthetic fleet: a grid of aircraft flying north with
+straight-ish Dubins paths to a grid of points; the scenario's gains, tight offsets from a
+grid. Prints microseconds per step.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from aircraft.state import S
+from assembly import apf, dubins, topology
+from assembly import kinematic_fleet as kf
+from assembly.guidance import FleetGuidance
+from assembly.phases import Phase
+from assembly.scenario import AircraftSet, load_scenario
+
+
+def fleet_scenario(n: int):
+    sc = load_scenario("paper")
+    k = int(np.ceil(np.sqrt(n)))
+    grid = np.array([(i // k, i % k) for i in range(n)], dtype=float)
+    start = np.column_stack([-20000.0 + 600.0 * grid[:, 0], 600.0 * (grid[:, 1] - k / 2), np.full(n, 3000.0)])
+    off = np.column_stack([-300.0 * grid[:, 0], 300.0 * (grid[:, 1] - k / 2), np.zeros(n)])
+    form = dataclasses.replace(sc.formation, loose_offsets_m=2 * off, tight_offsets_m=off)
+    acs = AircraftSet(start, np.zeros(n), np.full(n, 150.0))
+    edges = tuple((i + 1, (i + 1) % n + 1) for i in range(n))
+    return sc.replace(aircraft=acs, formation=form, g1_edges=edges), start
+
+
+def bench(n: int, reps: int = 200) -> dict:
+    sc, start = fleet_scenario(n)
+    g = FleetGuidance(sc)
+    pts = start + np.array([15000.0, 0.0, 0.0])
+    R = dubins.planning_radius_m(sc.dubins.bank_limit_rad)
+    paths = [dubins.plan_path(start[i], 0.0, pts[i], 0.0, R, sc.dubins.max_climb_angle_rad) for i in range(n)]
+    g.start_assembly(0.0, paths)
+    X = kf.initial_state(start, np.zeros(n), np.full(n, 150.0))
+    P = X[:, S.x:S.h + 1]
+    topo = topology.adjacency(P, sc.g1_matrix(), sc.topology)
+    F = apf.repulsive_force(P, topo.A, sc.apf, topo.distances_m)
+    out = {}
+    for label in ("point_assembly", "tight"):
+        if label == "tight":
+            g.machine.phase[:] = int(Phase.TIGHT)
+            g.machine.fleet_phase_start_s[Phase.TIGHT] = 0.0
+        g.step(0.1, X, topo.A, F)
+        t0 = time.perf_counter()
+        for r in range(reps):
+            g.step(0.1 + 0.1 * r, X, topo.A, F)
+        out[label] = 1e6 * (time.perf_counter() - t0) / reps
+    return out
+
+
+def main():
+    for n in (5, 100):
+        r = bench(n)
+        print(f"N = {n:3d}: " + ", ".join(f"{k} {v:7.0f} us/step" for k, v in r.items()))
+
+
+if __name__ == "__main__":
+    main()

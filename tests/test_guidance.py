@@ -1,0 +1,132 @@
+"""Fleet guidance (assembly.guidance): potential-field blend, rule of the air, the whole mission kinematically."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from aircraft.state import S
+from assembly import apf, allocation, dubins, formation, topology
+from assembly import consensus as cs
+from assembly import kinematic_fleet as kf
+from assembly.apf import ApfParams
+from assembly.guidance import RIGHT_OF_WAY_GAIN, FleetGuidance, apply_potential_field, right_of_way_force
+from assembly.phases import Phase
+from assembly.scenario import load_scenario
+
+# A longer-range field than the scenario's (z_max = R_c): a bank-limited aircraft at 150 m/s
+# cannot get out of a head-on encounter that starts at 800 m (see the report).
+LONG_RANGE_APF = ApfParams(b=4.0e5, c_m=500.0, z_min_m=150.0, z_max_m=1800.0)
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return load_scenario("paper")
+
+
+def test_blend_unchanged_without_force():
+    rng = np.random.default_rng(0)
+    V, psi, gam = rng.uniform(130, 170, 7), rng.uniform(-3, 3, 7), rng.uniform(-0.1, 0.1, 7)
+    V2, psi2, gam2 = apply_potential_field(V, psi, gam, np.zeros((7, 3)))
+    assert np.array_equal(V2, V) and np.array_equal(gam2, gam) and np.array_equal(psi2, cs.wrap_pi(psi))
+
+
+def test_blend_is_the_vector_sum():
+    F = np.array([[0.0, 30.0, 0.0]])
+    V, psi, gam = apply_potential_field(np.array([150.0]), np.array([0.0]), np.array([0.0]), F, gain=0.0)
+    assert V[0] == pytest.approx(math.hypot(150.0, 30.0)) and psi[0] == pytest.approx(math.atan2(30.0, 150.0))
+
+
+def test_right_of_way_head_on_both_to_starboard_and_no_net_push():
+    P = np.array([[0.0, 0.0, 3000.0], [600.0, 0.0, 3000.0]])  # 1 flies north, 2 south, head on
+    F = apf.repulsive_force(P, np.ones((2, 2)), ApfParams())
+    Ft = right_of_way_force(F)
+    assert Ft[0, 1] > 0 and Ft[1, 1] < 0  # 1 pushed east (its right), 2 pushed west (its right)
+    assert np.allclose(Ft.sum(axis=0), 0.0)
+    assert np.allclose(np.sum(Ft * F, axis=1), 0.0)  # tangential
+
+
+def _fly_pair(P0, psi0, goals, apf_params, gain, T, V=150.0):
+    X = kf.initial_state(np.array(P0, float), np.array(psi0, float), np.full(2, V))
+    p = kf.KinematicParams(bank_limit_rad=math.radians(35.0))
+    dmin, goals = np.inf, np.asarray(goals, float)
+    for _ in range(int(T / 0.1)):
+        P = X[:, S.x:S.h + 1]
+        F = apf.repulsive_force(P, np.ones((2, 2)), apf_params)
+        psi_dir = np.arctan2(goals[:, 1] - P[:, 1], goals[:, 0] - P[:, 0])
+        Vc, psi_c, gam = apply_potential_field(np.full(2, V), psi_dir, np.zeros(2), F, gain)
+        X = kf.step(X, np.column_stack([np.clip(Vc, 130, 170), np.zeros(2), gam, psi_c]), 0.1, p)
+        dmin = min(dmin, float(np.linalg.norm(X[0, S.x:S.h + 1] - X[1, S.x:S.h + 1])))
+    return dmin, X
+
+
+def test_head_on_pair_separates_to_starboard():
+    args = ([[0, 0, 3000], [8000, 0, 3000]], [0.0, math.pi], [[20000, 0], [-12000, 0]], LONG_RANGE_APF)
+    dmin, X = _fly_pair(*args, RIGHT_OF_WAY_GAIN, T=80.0)
+    assert dmin > LONG_RANGE_APF.z_min_m  # measured 169 m
+    assert X[0, S.y] > 0 > X[1, S.y]  # each passed on its own right: a lateral separation
+    dmin0, _ = _fly_pair(*args, 0.0, T=80.0)
+    assert dmin0 < LONG_RANGE_APF.z_min_m  # the repulsion alone gives no lateral deflection
+
+
+def test_mirror_symmetric_crossing_pair_passes():
+    """Aircraft 2 and 3 of Table 1: mirror images about y = 0 heading for each other's side."""
+    args = ([[0, 1000, 3000], [0, -1000, 3000]], [-math.pi / 4, math.pi / 4], [[12000, -1500], [12000, 1500]],
+            LONG_RANGE_APF)
+    dmin, X = _fly_pair(*args, RIGHT_OF_WAY_GAIN, T=100.0)
+    assert dmin > LONG_RANGE_APF.z_min_m  # measured 186 m
+    assert X[0, S.y] < 0 < X[1, S.y]  # they did swap sides
+    assert _fly_pair(*args, 0.0, T=100.0)[0] < LONG_RANGE_APF.z_min_m
+
+
+def test_standby_flies_initial_speed_and_heading_and_ignores_F(sc):
+    g = FleetGuidance(sc)
+    X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
+    out = g.step(0.0, X, sc.g1_matrix(), np.full((sc.n, 3), 50.0))
+    assert np.allclose(out.cmd[:, 0], sc.aircraft.speed_mps)
+    assert np.allclose(out.cmd[:, 1], 0.0) and np.allclose(out.cmd[:, 2], 0.0)
+    assert np.allclose(cs.wrap_pi(out.cmd[:, 3] - sc.aircraft.yaw_rad), 0.0)
+    assert out.events == [] and np.all(g.phase == Phase.STANDBY)
+
+
+def run_mission(sc, variable=True, T=600.0):
+    f = sc.formation
+    pts = formation.assembly_points(f.reference_point_m, f.loose_offsets_m, f.heading_rad)
+    R = dubins.planning_radius_m(sc.dubins.bank_limit_rad)
+    al = allocation.allocate_paper(sc.aircraft.position_m, sc.aircraft.yaw_rad, pts, f.heading_rad, R,
+                                   sc.dubins.max_climb_angle_rad, fixed=sc.allocation.fixed)
+    g = FleetGuidance(sc)
+    X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
+    p = kf.KinematicParams(bank_limit_rad=math.radians(35.0))
+    G1, events, rec = sc.g1_matrix(), [], dict(dmin=np.inf, w23=0.0, d23=np.inf)
+    for k in range(int(T / 0.1)):
+        t = 0.1 * k
+        if k == 10:
+            events += g.start_assembly(t, al.paths, al.assignment)
+        P = X[:, S.x:S.h + 1]
+        topo = topology.adjacency(P, G1, sc.topology, variable=variable)
+        out = g.step(t, X, topo.A, apf.repulsive_force(P, topo.A, sc.apf, topo.distances_m))
+        events += out.events
+        assert np.all(np.isfinite(out.cmd[:, :3]))
+        d = topo.distances_m + np.eye(sc.n) * 1e12
+        rec["dmin"] = min(rec["dmin"], d.min())
+        rec["w23"] = max(rec["w23"], topo.A[1, 2], topo.A[2, 1])
+        rec["d23"] = min(rec["d23"], d[1, 2])
+        X = kf.step(X, out.cmd, 0.1, p)
+        if g.machine.fleet_phase == Phase.COMPLETE:
+            break
+    return g, X, events, rec
+
+
+def test_paper_mission_on_kinematic_fleet(sc):
+    sc = sc.replace(gains=dataclasses.replace(sc.gains, K_psi=1.0, K_x=0.05))  # the report's stable values
+    g, X, events, rec = run_mission(sc)
+    m = g.machine
+    assert m.fleet_phase == Phase.COMPLETE  # measured at t = 344 s
+    fleet = [e[3] for e in events if e[2] == "fleet_phase"]
+    assert fleet == ["POINT_ASSEMBLY", "ACCOMPANYING", "TIGHT", "COMPLETE"]
+    assert sum(e[2] == "arrived" for e in events) == sc.n and np.isfinite(m.arrival_time_s).all()
+    assert rec["dmin"] > sc.apf.z_min_m  # measured 195 m (aircraft 2 and 3)
+    assert rec["d23"] < sc.topology.comm_radius_m and rec["w23"] > 0.5  # the G2 link of the encounter
+    rms, _ = cs.formation_error(X, g.tight_offsets_m, sc.formation.track_point_a_m, sc.formation.track_point_b_m)
+    assert rms < sc.phases.complete_position_error_m and np.ptp(X[:, S.V]) < sc.phases.complete_speed_spread_mps
