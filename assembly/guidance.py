@@ -27,6 +27,7 @@ COMPLETE        offsets compressed loose -> tight over compression_time_s.
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -44,6 +45,8 @@ RIGHT_OF_WAY_GAIN = 2.0  # choice ("rule of the air"): the horizontal repulsion 
 #   a mirror-symmetric pair (aircraft 2 and 3), for which F alone only opposes the motion
 #   and never lets them pass, circulates round each other: one passes ahead of the other.
 ALTITUDE_HOLD_TIME_CONSTANT_S = 10.0  # choice: STANDBY altitude hold gamma = dh / (V tau)
+MAX_FLIGHT_PATH_RAD = math.radians(10.0)  # choice: bound on the commanded flight-path angle after the
+#   potential field is blended in; a strong vertical repulsion otherwise asks for a dive (seen: -55 deg pitch)
 
 
 class GuidanceOutput(NamedTuple):
@@ -242,6 +245,7 @@ class FleetGuidance:
         # a heading deflection of a bank-only command goes into the bank as the inner loop would
         phi_c = np.where(bank_only, phi_c + self.sc.gains.K_psi_phi * dpsi, phi_c)
         psi_out = np.where(bank_only, np.nan, consensus.wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi))
+        gam_b = np.clip(gam_b, -MAX_FLIGHT_PATH_RAD, MAX_FLIGHT_PATH_RAD)
         cmd = np.column_stack([np.clip(V_b, self.V_min, self.V_max), phi_c, th0 + gam_b, psi_out])
         return GuidanceOutput(cmd, events, remaining, T_star, V_h)
 

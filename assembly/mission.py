@@ -42,6 +42,7 @@ FINAL_WINDOW_S = 10.0  # choice: "final" formation figures are averaged over the
 LINK_THRESHOLD = 0.5  # a G2 link counts as "made" above this weight (f(0.6 R_c) = 0.5)
 ORIGIN_LAT_DEG = 40.0  # the local frame's geodetic origin (JSBSim and the ACMI file)
 ORIGIN_LON_DEG = 0.0
+PATH_PLOT_STEP_M = 100.0  # sampling of the planned Dubins paths drawn in Figure 5b
 
 
 @dataclass(frozen=True)
@@ -323,7 +324,8 @@ class Mission:
             make_figures(out_dir, rec.t_s, rec.X, rec.distance, rec.weight, g1_edges=self.sc.g1_edges,
                          comm_radius_m=self.sc.topology.comm_radius_m, c0=self.sc.topology.c0,
                          h=self.sc.topology.h, z_min_m=self.sc.apf.z_min_m, phase_times_s=phase_times,
-                         dubins_paths=self.allocation.paths if self.allocation else None,
+                         dubins_paths=([p.sample(PATH_PLOT_STEP_M) for p in self.allocation.paths]
+                                       if self.allocation else None),
                          assembly_points_m=self.points_m)
 
 
