@@ -3,6 +3,11 @@
 Per step: actuators first (surfaces rate limited toward the clipped command; thrust a
 first-order spool lag toward the steady map thrust at the commanded throttle), then one
 RK4 step of eq. (1) with the actuator outputs and the disturbances held over the step.
+
+Two implementations of the same step: the numba kernel (:mod:`aircraft.analytic_kernel`,
+default, ``use_kernel=True``) and the readable numpy reference
+(:meth:`AnalyticFleet.step_reference`, built on :func:`aircraft.dynamics.derivatives`);
+they agree to rounding (tests/test_analytic_kernel.py).
 """
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
+from aircraft import analytic_kernel as ak
 from aircraft.analytic_trim import trim
 from aircraft.dynamics import derivatives
 from aircraft.engine import thrust_n as engine_thrust_n
@@ -53,13 +59,17 @@ class AnalyticFleet:
     aero_scale : C_act = k C_nom (one k or a dict by axis), the paper's 1.5 by default
     params : AircraftParams or None (then ``load_aircraft(aircraft)``)
     integrator : "rk4" (fixed step)
+    use_kernel : bool
+        Step with the numba kernel (default) or the numpy reference (``step_reference``).
+        The parameters and the aero scale are packed for the kernel once, here: replacing
+        ``params`` afterwards does not affect the kernel path.
     """
 
     supports_kinematic_disturbance = True
 
     def __init__(self, n: int, dt_s: float, aero_scale: float | Mapping[str, float] = 1.5,
                  params: AircraftParams | None = None, aircraft: str = "a4",
-                 integrator: str = "rk4"):
+                 integrator: str = "rk4", use_kernel: bool = True):
         if int(n) != n or n < 1:
             raise ValueError(f"n = {n!r}; expected a positive number of aircraft")
         if integrator not in INTEGRATORS:
@@ -73,6 +83,8 @@ class AnalyticFleet:
         self._lo, self._hi = lim.lower_rad, lim.upper_rad
         self._rate_step = lim.surface_rate_rps * self.dt_s
         self._spool_gain = 1.0 - np.exp(-self.dt_s / self.params.engine.spool_tau_s)
+        self.use_kernel = bool(use_kernel)
+        self._pk = ak.pack_params(self.params, aero_scale)
         self._X = np.zeros((self.n, 12))
         self._X[:, S.V] = 150.0
         self._X[:, S.h] = 3000.0
@@ -80,6 +92,8 @@ class AnalyticFleet:
         self._surf = np.zeros((self.n, 3))
         self._w1 = np.zeros((self.n, 3))
         self._mdist = np.zeros((self.n, 3))
+        self._Xn = np.zeros((self.n, 12))  # kernel scratch: the candidate new state
+        self._idle_controls = np.zeros((self.n, N_CONTROL))  # finite dummy for 0-step kernel calls
         self._tick = 0
         self._pqr_dot = np.zeros((self.n, 3))
 
@@ -136,14 +150,15 @@ class AnalyticFleet:
         if thrust_n is not None:
             self._thrust = _fleet_vector(thrust_n, self.n, "thrust_n")
         if surfaces_rad is not None:
-            self._surf = np.clip(_fleet_matrix(surfaces_rad, self.n, 3, "surfaces_rad"), self._lo, self._hi)
+            self._surf = np.ascontiguousarray(
+                np.clip(_fleet_matrix(surfaces_rad, self.n, 3, "surfaces_rad"), self._lo, self._hi))
         self._pqr_dot = self._rates_dot(self._X)
 
     def set_kinematic_disturbance(self, w1_rps: np.ndarray) -> None:
-        self._w1 = _fleet_matrix(w1_rps, self.n, 3, "w1_rps")
+        self._w1 = np.ascontiguousarray(_fleet_matrix(w1_rps, self.n, 3, "w1_rps"))
 
     def set_disturbance_moment(self, moment_nm: np.ndarray) -> None:
-        self._mdist = _fleet_matrix(moment_nm, self.n, 3, "moment_nm")
+        self._mdist = np.ascontiguousarray(_fleet_matrix(moment_nm, self.n, 3, "moment_nm"))
 
     # -- stepping ----------------------------------------------------------------------
     def _f(self, t, X):
@@ -151,10 +166,45 @@ class AnalyticFleet:
                            self._w1, self._mdist)
 
     def _rates_dot(self, X):
-        return self._f(self.time_s, X)[:, S.p:S.r + 1]
+        if self.use_kernel:
+            # Zero steps of the fleet kernel = only its end-of-step [p_dot, q_dot, r_dot]
+            # (one compiled kernel for the whole backend keeps the first-call JIT short).
+            out = np.empty((self.n, 3))
+            ak.fleet_step_kernel(np.ascontiguousarray(X), self._thrust, self._surf, self._idle_controls,
+                                 self._w1, self._mdist, 0, self.dt_s, self._rate_step,
+                                 self._spool_gain, self._pk, self._Xn, out)
+            return out
+        return np.ascontiguousarray(self._f(self.time_s, X)[:, S.p:S.r + 1])
 
     def step(self, controls: np.ndarray, n_steps: int = 1) -> None:
-        """Hold ``controls`` (N, 4) and advance ``n_steps`` steps of ``dt_s``."""
+        """Hold ``controls`` (N, 4) and advance ``n_steps`` steps of ``dt_s``.
+
+        The numba kernel path; same arithmetic, checks and errors as :meth:`step_reference`.
+        """
+        if not self.use_kernel:
+            self.step_reference(controls, n_steps)
+            return
+        U = controls
+        # Fast path for the usual (N, 4) float64 array (anything else is copied to one, so
+        # the kernel compiles one signature only); finiteness is checked in the kernel.
+        if not (type(U) is np.ndarray and U.dtype == np.float64 and U.shape == (self.n, N_CONTROL)
+                and U.flags.c_contiguous and U.flags.writeable):
+            U = np.ascontiguousarray(_fleet_matrix(controls, self.n, N_CONTROL, "controls"))
+        status, done = ak.fleet_step_kernel(self._X, self._thrust, self._surf, U, self._w1,
+                                            self._mdist, int(n_steps), self.dt_s, self._rate_step,
+                                            self._spool_gain, self._pk, self._Xn, self._pqr_dot)
+        if status == ak.STEP_BAD_CONTROLS:
+            _fleet_matrix(controls, self.n, N_CONTROL, "controls")  # raises, naming the value
+            raise ValueError("controls contain a non-finite value")  # not reached
+        self._tick += done
+        if status == ak.STEP_BAD_STATE:
+            self._tick += 1  # the failing step counts, as in step_reference
+            self._check(self._Xn)  # raises FDMError naming aircraft, cause and time
+            raise FDMError(f"non-finite or out-of-envelope state at t = {self.time_s:.3f} s",
+                           aircraft=0, t_s=self.time_s)  # not reached
+
+    def step_reference(self, controls: np.ndarray, n_steps: int = 1) -> None:
+        """The numpy reference of :meth:`step` (``dynamics.derivatives``, vectorised RK4)."""
         U = _fleet_matrix(controls, self.n, N_CONTROL, "controls")
         e = self.params.engine
         thr = np.clip(U[:, 0], e.throttle_min, e.throttle_max)
@@ -176,7 +226,7 @@ class AnalyticFleet:
             self._tick += 1
             self._check(Xn)
             self._X = Xn
-        self._pqr_dot = self._rates_dot(self._X)
+        self._pqr_dot = np.ascontiguousarray(self._f(self.time_s, self._X)[:, S.p:S.r + 1])
 
     def _check(self, X):
         t = self.time_s
@@ -214,6 +264,24 @@ class AnalyticFleet:
 
     def surfaces_rad(self) -> np.ndarray:
         return self._surf.copy()
+
+    def derivative_at(self, X: np.ndarray, controls: np.ndarray) -> np.ndarray:
+        """Ẋ (N, 12) of eq. (1) at state ``X`` (N, 12) with ``controls`` (N, 4)
+        (:class:`~aircraft.fdm.LinearizableFDM`; used by :mod:`aircraft.linearize`).
+
+        Surfaces at the clipped commands (no rate limit), thrust the engine map's steady
+        thrust at the clipped throttle and the state's V, h; no disturbances. Pure: the
+        fleet's own state is not touched.
+        """
+        X = check_fleet_state(X)
+        if X.shape[0] != self.n:
+            raise ValueError(f"state has {X.shape[0]} aircraft; this fleet has {self.n}")
+        U = _fleet_matrix(controls, self.n, N_CONTROL, "controls")
+        e = self.params.engine
+        thr = np.clip(U[:, 0], e.throttle_min, e.throttle_max)
+        T = engine_thrust_n(thr, X[:, S.V], X[:, S.h], self.params)
+        surf = np.clip(U[:, 1:], self._lo, self._hi)
+        return derivatives(0.0, X, T, surf, self.params, self.aero_scale)
 
 
 __all__ = ["AnalyticFleet", "STATE_NAMES"]
