@@ -45,6 +45,9 @@ RIGHT_OF_WAY_GAIN = 2.0  # choice ("rule of the air"): the horizontal repulsion 
 #   a mirror-symmetric pair (aircraft 2 and 3), for which F alone only opposes the motion
 #   and never lets them pass, circulates round each other: one passes ahead of the other.
 ALTITUDE_HOLD_TIME_CONSTANT_S = 10.0  # choice: STANDBY altitude hold gamma = dh / (V tau)
+MAX_AVOIDANCE_FRACTION = 0.9  # choice: |repulsion + rule-of-the-air push| is capped at this fraction of
+#   V_cmd, so the commanded velocity keeps a forward component and turns right (see apply_potential_field)
+SPEED_COMMAND_RATE_MPS2 = 1.0  # choice: slew rate of the speed command, below the A4's ~1.7 m/s^2 idle deceleration
 MAX_FLIGHT_PATH_RAD = math.radians(10.0)  # choice: bound on the commanded flight-path angle after the
 #   potential field is blended in; a strong vertical repulsion otherwise asks for a dive (seen: -55 deg pitch)
 
@@ -76,8 +79,13 @@ def right_of_way_force(F: np.ndarray, gain: float = RIGHT_OF_WAY_GAIN) -> np.nda
 def apply_potential_field(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_WAY_GAIN):
     """Blend the repulsion into a commanded velocity vector (Section 3.2; choice: vector sum).
 
-    v = V_cmd [cos g cos psi, cos g sin psi, sin g] + F + F_right; returns |v|, its heading and
-    its flight-path angle. Where F = 0 the inputs come back unchanged (heading wrapped).
+    v = V_cmd [cos g cos psi, cos g sin psi, sin g] + F_a, with F_a = F + F_right capped at
+    ``MAX_AVOIDANCE_FRACTION * V_cmd``; returns |v|, its heading and its flight-path angle.
+    Where F = 0 the inputs come back unchanged (heading wrapped).
+
+    The cap is why a close encounter always turns each aircraft to its right: without it a
+    repulsion much larger than V (the field grows without bound towards z_min) commands a
+    near-reversal of heading whose turn direction flips with round-off.
 
     Returns
     -------
@@ -90,6 +98,9 @@ def apply_potential_field(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_W
     gam = np.array(gamma_cmd, dtype=float, copy=True)
     if active.any():
         Ft = F + right_of_way_force(F, gain)
+        mag = np.linalg.norm(Ft, axis=1)
+        cap = MAX_AVOIDANCE_FRACTION * V
+        Ft = Ft * np.where(mag > cap, cap / np.where(mag > 0.0, mag, 1.0), 1.0)[:, None]
         b = blend_velocity(V, psi, gam, Ft)
         V = np.where(active, b.speed_mps, V)
         psi = np.where(active, b.heading_rad, psi)
@@ -125,6 +136,7 @@ class FleetGuidance:
         self.tracks: pf.FleetTracks | None = None
         self.points_m: np.ndarray | None = None
         self._s_prev: np.ndarray | None = None
+        self._V_prev: tuple[float, np.ndarray] | None = None  # (t, V_cmd) of the last step
         self.loose_offsets_m = np.asarray(scenario.formation.loose_offsets_m, dtype=float).copy()
         self.tight_offsets_m = np.asarray(scenario.formation.tight_offsets_m, dtype=float).copy()
 
@@ -242,12 +254,32 @@ class FleetGuidance:
         V_b, psi_b, gam_b = apply_potential_field(V_c, psi_dir, gam_c, F, self.right_of_way_gain)
         dpsi = consensus.wrap_pi(psi_b - consensus.wrap_pi(psi_dir))
         bank_only = np.isnan(psi_c)
-        # a heading deflection of a bank-only command goes into the bank as the inner loop would
-        phi_c = np.where(bank_only, phi_c + self.sc.gains.K_psi_phi * dpsi, phi_c)
-        psi_out = np.where(bank_only, np.nan, consensus.wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi))
+        # While the field acts on a bank-only (path-following) aircraft it flies the blended
+        # heading itself: adding the deflection to the follower's bank would turn the wrong way
+        # whenever the aircraft's heading differs from the path's direction (in a turn).
+        avoiding = bank_only & np.any(F != 0.0, axis=1)
+        phi_c = np.where(avoiding, 0.0, phi_c)
+        psi_out = np.where(bank_only & ~avoiding, np.nan,
+                           np.where(avoiding, psi_b, consensus.wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi)))
         gam_b = np.clip(gam_b, -MAX_FLIGHT_PATH_RAD, MAX_FLIGHT_PATH_RAD)
-        cmd = np.column_stack([np.clip(V_b, self.V_min, self.V_max), phi_c, th0 + gam_b, psi_out])
+        V_out = self._slew_speed(t, np.clip(V_b, self.V_min, self.V_max))
+        cmd = np.column_stack([V_out, phi_c, th0 + gam_b, psi_out])
         return GuidanceOutput(cmd, events, remaining, T_star, V_h)
+
+    def _slew_speed(self, t: float, V_c: np.ndarray) -> np.ndarray:
+        """Rate-limit the speed command (the phase law plus the potential field).
+
+        A consensus correction can ask 150 -> 130 m/s at once; the A4 decelerates at ~1.7 m/s^2
+        at idle, so the speed loop would sit at idle thrust for many seconds. Slewing the
+        command keeps throttle off its stops (the issue's "smooth states").
+        """
+        V_c = np.asarray(V_c, dtype=float)
+        if self._V_prev is not None:
+            t0, V0 = self._V_prev
+            step = SPEED_COMMAND_RATE_MPS2 * max(t - t0, 0.0)
+            V_c = V0 + np.clip(V_c - V0, -step, step)
+        self._V_prev = (t, V_c.copy())
+        return V_c
 
     def commands(self, t: float, X: np.ndarray, A, F: np.ndarray | None = None) -> np.ndarray:
         """:meth:`step` returning only the (N, 4) command (events are then lost: prefer step)."""
