@@ -130,3 +130,54 @@ def test_paper_mission_on_kinematic_fleet(sc):
     assert rec["d23"] < sc.topology.comm_radius_m and rec["w23"] > 0.5  # the G2 link of the encounter
     rms, _ = cs.formation_error(X, g.tight_offsets_m, sc.formation.track_point_a_m, sc.formation.track_point_b_m)
     assert rms < sc.phases.complete_position_error_m and np.ptp(X[:, S.V]) < sc.phases.complete_speed_spread_mps
+
+
+def test_avoidance_velocity_is_capped_and_always_turns_right():
+    """Regression: a repulsion much larger than V (near z_min) used to command a near-reversal
+    whose turn direction flipped with round-off; the cap keeps a forward component."""
+    from assembly.guidance import MAX_AVOIDANCE_FRACTION
+
+    rng = np.random.default_rng(3)
+    n = 200
+    psi = rng.uniform(-math.pi, math.pi, n)
+    mag = rng.uniform(1.0, 1.0e4, n)  # up to ~70 V
+    # repulsion exactly against the motion, from an aircraft dead ahead
+    F = -mag[:, None] * np.column_stack([np.cos(psi), np.sin(psi), np.zeros(n)])
+    V, psi2, gam = apply_potential_field(np.full(n, 150.0), psi, np.zeros(n), F)
+    dpsi = cs.wrap_pi(psi2 - psi)
+    assert np.all(dpsi > 0.0)  # to starboard (psi grows clockwise seen from above)
+    assert np.all(dpsi < math.pi / 2 + 0.5)
+    assert np.all(V >= 150.0 * (1 - MAX_AVOIDANCE_FRACTION) - 1e-9)
+
+
+def test_speed_command_slews_at_the_stated_rate(sc):
+    from assembly.guidance import SPEED_COMMAND_RATE_MPS2
+
+    g = FleetGuidance(sc)
+    X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
+    g.step(0.0, X, sc.g1_matrix(), None)
+    g.standby_speed_mps[:] = 130.0  # a 20 m/s step of the phase law
+    V = [g.step(0.1 * k, X, sc.g1_matrix(), None).cmd[0, 0] for k in range(1, 260)]
+    steps = np.diff([150.0] + V)
+    n_ramp = int(round(20.0 / (SPEED_COMMAND_RATE_MPS2 * 0.1)))
+    assert np.allclose(steps[:n_ramp], -SPEED_COMMAND_RATE_MPS2 * 0.1)
+    assert np.allclose(V[n_ramp:], 130.0)
+
+
+def test_path_following_aircraft_flies_the_blended_heading_while_avoiding(sc):
+    """Regression: the heading deflection used to be added to the follower's bank, so an aircraft
+    already banked in a turn could be sent the wrong way round (seen: aircraft 3 at t = 109 s)."""
+    f = sc.formation
+    pts = formation.assembly_points(f.reference_point_m, f.loose_offsets_m, f.heading_rad)
+    R = dubins.planning_radius_m(sc.dubins.bank_limit_rad)
+    al = allocation.allocate_paper(sc.aircraft.position_m, sc.aircraft.yaw_rad, pts, f.heading_rad, R,
+                                   sc.dubins.max_climb_angle_rad, fixed=sc.allocation.fixed)
+    g = FleetGuidance(sc)
+    X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
+    g.start_assembly(0.0, al.paths, al.assignment)
+    F = np.zeros((sc.n, 3))
+    F[0] = [0.0, 400.0, 0.0]  # aircraft 1 pushed east
+    out = g.step(0.1, X, sc.g1_matrix(), F)
+    assert np.isnan(out.cmd[1:, 3]).all()  # the others keep following their paths (bank only)
+    assert np.isfinite(out.cmd[0, 3]) and out.cmd[0, 1] == 0.0
+    assert abs(cs.wrap_pi(out.cmd[0, 3] - math.atan2(1, 1))) < math.pi / 2  # deflected towards east
