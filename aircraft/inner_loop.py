@@ -3,8 +3,12 @@
 :class:`InnerLoop` turns fleet commands [V_cmd, phi_cmd, theta_cmd, psi_cmd] into
 controls [throttle, elevator, aileron, rudder] for N aircraft at the control rate.
 The readable numpy path (``use_kernel=False``) calls :mod:`aircraft.eso`,
-:mod:`aircraft.attitude` and :mod:`aircraft.speed`; the default path is one fused
-numba kernel doing exactly the same arithmetic (tested equal to 1e-12).
+:mod:`aircraft.attitude`, :mod:`aircraft.speed`, ``dynamics.rate_model/speed_terms`` and
+``engine.thrust_limits_n/throttle_for_thrust``; the default path is ONE numba call per
+control step (:func:`update_kernel`: the model-term kernels of :mod:`aircraft.analytic_kernel`,
+the fused controller :func:`inner_loop_kernel`, the throttle map of
+:mod:`aircraft.control_model_kernel`) doing exactly the same arithmetic (tested equal to
+1e-12 in ``tests/test_inner_loop.py`` and ``tests/test_control_model_kernel.py``).
 
 Run ``python -m aircraft.inner_loop --fdm analytic --out DIR`` for the runnable check
 (:func:`run_inner_loop`, :func:`write_outputs`, :func:`main` at the end of this module).
@@ -17,9 +21,11 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from aircraft import analytic_kernel as ak
 from aircraft import attitude as att
 from aircraft import eso as eso_mod
 from aircraft import speed as spd
+from aircraft.control_model_kernel import throttle_for_thrust_kernel
 from aircraft.state import ATTITUDE, RATES, S, check_dt, check_fleet_state
 from aircraft.units import DEG_TO_RAD, G0_MPS2
 
@@ -292,6 +298,29 @@ def inner_loop_kernel(p, n_sub, step_observers, use_eso, use_speed_obs, X, cmd, 
         chi[i] = chi[i] * ek + (1.0 - ek) * ((F_T[i] - FT0) * cab / m) / kV
 
 
+@numba.njit(cache=True)
+def update_kernel(p, pk, n_sub, step_observers, use_eso, use_speed_obs, X, cmd, f, G, drag, gxa,
+                  tmin, tmax, z, attf, x2d_f, u_prev, vref, F_T, chi, vobs,
+                  out_x1d, out_x2d, out_F_T0, flags, throttle, out_u):
+    """One numba dispatch for a whole control step (the per-call overhead dominates at N = 5).
+
+    ``analytic_kernel.model_terms_kernel`` (nominal model at the controller's own thrust and
+    last surfaces, into f, G, drag, gxa, tmin, tmax), :func:`inner_loop_kernel`, then the
+    throttle of the filtered thrust (``control_model_kernel.throttle_for_thrust_kernel``);
+    writes [throttle, elevator, aileron, rudder] into ``out_u`` (N, 4).
+    """
+    ak.model_terms_kernel(X, F_T, u_prev, pk, f, G, drag, gxa, tmin, tmax)
+    inner_loop_kernel(p, n_sub, step_observers, use_eso, use_speed_obs, X, cmd, f, G, drag, gxa,
+                      tmin, tmax, z, attf, x2d_f, u_prev, vref, F_T, chi, vobs,
+                      out_x1d, out_x2d, out_F_T0, flags)
+    throttle_for_thrust_kernel(F_T, X[:, 0], X[:, 11], pk, throttle)
+    for i in range(X.shape[0]):
+        out_u[i, 0] = throttle[i]
+        out_u[i, 1] = u_prev[i, 0]
+        out_u[i, 2] = u_prev[i, 1]
+        out_u[i, 3] = u_prev[i, 2]
+
+
 class InnerLoop:
     """ESO-backstepping attitude control + constrained backstepping speed control, N aircraft.
 
@@ -322,6 +351,8 @@ class InnerLoop:
         self.use_eso = bool(use_eso)
         self.use_kernel = bool(use_kernel)
         self._p = _pack_params(self.gains, params.limits, params.mass_kg, self.dt_s)
+        # The nominal model (k = 1) packed once for the model-term and throttle kernels.
+        self._pk = ak.pack_params(params, 1.0)
         self.eso = eso_mod.ExtendedStateObserver(
             self.n, eta=self.gains.eso_eta, mu=self.gains.eso_mu, delta=self.gains.eso_delta,
             bandwidth_scale=self.gains.eso_bandwidth_scale)
@@ -342,17 +373,45 @@ class InnerLoop:
         self._F_T0 = np.zeros(n)
         self._flags = np.zeros((n, N_FLAGS), dtype=np.bool_)
         self._throttle = np.zeros(n)
+        # Preallocated model terms for update(terms=None) on the kernel path.
+        self._terms = (np.zeros((n, 3)), np.zeros((n, 3, 3)), np.zeros(n), np.zeros(n),
+                       np.zeros(n), np.zeros(n))
         self._started = False
         self._reset_done = False
 
     # ------------------------------------------------------------------ model terms
     def model_terms(self, X: np.ndarray):
-        """Nominal model terms the laws use: f, G, D, g_xa, T_min, T_max (numpy, k = 1)."""
+        """Nominal model terms the laws use (k = 1), fresh arrays.
+
+        Parameters
+        ----------
+        X : ndarray (N, 12)
+            (Measured) fleet state.
+
+        Returns
+        -------
+        f (N, 3) rad/s^2, G (N, 3, 3) rad/s^2 per rad, D (N,) N, g_xa (N,) m/s^2,
+        T_min (N,) N, T_max (N,) N. The numba kernels of :mod:`aircraft.analytic_kernel`
+        (``use_kernel=True``) or the numpy reference :meth:`model_terms_numpy`.
+        """
+        if not self.use_kernel:
+            return self.model_terms_numpy(X)
+        n = self.n
+        out = (np.empty((n, 3)), np.empty((n, 3, 3)), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+        self._model_terms_into(np.ascontiguousarray(X, dtype=float), out)
+        return out
+
+    def _model_terms_into(self, X: np.ndarray, out) -> None:
+        # Thrust-line moment and alpha_dot use the controller's own thrust demand; drag uses
+        # the surfaces it last sent (both known to the controller, nominal model k = 1).
+        ak.model_terms_kernel(X, self._F_T, self._u, self._pk, *out)
+
+    def model_terms_numpy(self, X: np.ndarray):
+        """Numpy reference of :meth:`model_terms` (``dynamics.rate_model``, ``speed_terms``,
+        ``engine.thrust_limits_n``)."""
         from aircraft.dynamics import rate_model, speed_terms
         from aircraft.engine import thrust_limits_n
 
-        # Thrust-line moment and alpha_dot use the controller's own thrust demand; drag uses
-        # the surfaces it last sent (both known to the controller, nominal model k = 1).
         f, G = rate_model(X, self.params, 1.0, thrust_n=self._F_T)
         D, gxa = speed_terms(X, self.params, 1.0, surfaces_rad=self._u)
         tmin, tmax = thrust_limits_n(X[:, S.V], X[:, S.h], self.params)
@@ -429,28 +488,42 @@ class InnerLoop:
         cmd : ndarray (N, 4)
             [V_cmd (m/s), phi_cmd, theta_cmd, psi_cmd (rad)]; psi_cmd NaN = bank only.
         terms : tuple, optional
-            Precomputed :meth:`model_terms` (f, G, D, g_xa, T_min, T_max).
+            Precomputed :meth:`model_terms` (f, G, D, g_xa, T_min, T_max). Without them
+            (the fast path) the whole step is one numba call, :func:`update_kernel`.
 
         Returns
         -------
         ndarray (N, 4): [throttle, elevator, aileron, rudder] (throttle in [0, 1], rad).
         """
-        from aircraft.engine import throttle_for_thrust
-
         if check:
             X, cmd = self._check_update(t_s, X_meas, cmd)
         else:
             X = X_meas
-        f, G, D, gxa, tmin, tmax = self.model_terms(X) if terms is None else terms
+        if self.use_kernel and terms is None:
+            out = np.empty((self.n, 4))
+            f, G, D, gxa, tmin, tmax = self._terms
+            update_kernel(self._p, self._pk, self._n_sub, self._started, self.use_eso, self.gains.speed_observer,
+                          X, cmd, f, G, D, gxa, tmin, tmax, self.eso.z, self._attf, self._x2d_f,
+                          self._u, self._vref, self._F_T, self._chi, self._vobs,
+                          self._x1d, self._x2d, self._F_T0, self._flags, self._throttle, out)
+            self._started = True
+            return out
+        if terms is not None:
+            f, G, D, gxa, tmin, tmax = terms
+        else:
+            f, G, D, gxa, tmin, tmax = self.model_terms(X)
         if self.use_kernel:
             inner_loop_kernel(self._p, self._n_sub, self._started, self.use_eso, self.gains.speed_observer,
                               X, cmd, f, G, D, gxa, tmin, tmax, self.eso.z, self._attf, self._x2d_f,
                               self._u, self._vref, self._F_T, self._chi, self._vobs,
                               self._x1d, self._x2d, self._F_T0, self._flags)
+            throttle_for_thrust_kernel(self._F_T, X[:, S.V].copy(), X[:, S.h].copy(), self._pk, self._throttle)
         else:
+            from aircraft.engine import throttle_for_thrust
+
             self._update_numpy(X, cmd, f, G, D, gxa, tmin, tmax)
+            self._throttle = throttle_for_thrust(self._F_T, X[:, S.V], X[:, S.h], self.params)
         self._started = True
-        self._throttle = throttle_for_thrust(self._F_T, X[:, S.V], X[:, S.h], self.params)
         out = np.empty((self.n, 4))
         out[:, 0] = self._throttle
         out[:, 1:] = self._u
