@@ -21,7 +21,8 @@ from typing import Callable
 
 import numpy as np
 
-from aircraft.disturbance import DisturbanceConfig, equivalent_moment_nm
+from aircraft.disturbance import DisturbanceConfig
+from aircraft.disturbance_kernel import DisturbanceInjector
 from aircraft.dynamics import euler_rate_matrix
 from aircraft.fdm import FDMError, make_fdm
 from aircraft.inner_loop import InnerLoop, InnerLoopGains
@@ -91,6 +92,7 @@ class Mission:
         factory = fdm_factory or make_fdm
         self.fdm = factory(options.fdm, n, self.dt_fdm, aero_scale=self.disturbance.aero_scale)
         self.kinematic_w1 = bool(getattr(self.fdm, "supports_kinematic_disturbance", False))
+        self.injector = DisturbanceInjector(self.disturbance, self.params.inertia_kgm2, n)
         self.inner = InnerLoop(n, self.params, self.dt_control, gains=self.gains, use_eso=options.eso)
         self.guidance = FleetGuidance(sc)
         self.rng = np.random.default_rng(options.seed)
@@ -149,6 +151,7 @@ class Mission:
         status, reason, fault = "completed", "", {}
         self._eso_sq = np.zeros(6)
         self._eso_count = 0
+        self._control_k = 0
         self._links = np.zeros((self.n, self.n), dtype=bool)
         self._apf_active = np.zeros(self.n, dtype=bool)
         t = 0.0
@@ -216,24 +219,29 @@ class Mission:
     def _control_step(self, cmd: np.ndarray) -> None:
         t = self.fdm.time_s
         X = self.fdm.state()
-        d = self.disturbance
-        w1 = np.broadcast_to(d.w1_rps(t), (self.n, 3))
-        # w1 is held over the control interval (it changes at 1.5 rad/s, far below 40 Hz).
+        # Section 4 disturbances, held over the control interval (w1 changes at 1.5 rad/s,
+        # far below 40 Hz): the rate-sensor error on the measurement, and w1 in the kinematics
+        # or, where the backend cannot take it there (JSBSim), as the equivalent body moment.
+        Xm = self.injector.apply(t, X, check=False)
         if self.kinematic_w1:
-            self.fdm.set_kinematic_disturbance(w1)
-        elif d.w1_on:
-            self.fdm.set_disturbance_moment(equivalent_moment_nm(w1, X[:, S.phi], X[:, S.theta],
-                                                                 self.params.inertia_kgm2))
-        Xm = self._measure(X, t)
+            self.fdm.set_kinematic_disturbance(np.broadcast_to(self.disturbance.w1_rps(t), (self.n, 3)))
+        elif self.disturbance.w1_on:
+            self.fdm.set_disturbance_moment(self.injector.moment_nm)
         U = self.inner.update(t, Xm, cmd, check=False)
         self.fdm.step(U, self.fdm_per_control)
-        if t >= ESO_TRANSIENT_S:
-            # ESO error on w1 as the observer sees it (the rate-sensor disturbance leaks into it).
-            gx = euler_rate_matrix(X[:, S.phi], X[:, S.theta])
-            w1_seen = (w1 if self.kinematic_w1 else 0.0) - np.einsum("nij,j->ni", gx, d.rate_sensor_rps(t))
-            e = self.inner.w1_hat - w1_seen
-            self._eso_sq[:3] += np.sum(e * e, axis=0)
-            self._eso_count += self.n
+        self._control_k += 1
+        if t >= ESO_TRANSIENT_S and self._control_k % self.control_per_guidance == 0:
+            self._accumulate_eso_error(t, X)
+
+    def _accumulate_eso_error(self, t: float, X: np.ndarray) -> None:
+        """ESO error on w1 as the observer sees it (the rate-sensor disturbance leaks into
+        it: x1_dot = g (x2_meas - d) + w1), sampled at the guidance rate."""
+        d = self.disturbance
+        gx = euler_rate_matrix(X[:, S.phi], X[:, S.theta])
+        w1 = d.w1_rps(t) if self.kinematic_w1 else 0.0
+        e = self.inner.w1_hat - (w1 - np.einsum("nij,j->ni", gx, d.rate_sensor_rps(t)))
+        self._eso_sq[:3] += np.sum(e * e, axis=0)
+        self._eso_count += self.n
 
     def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
         """Links of G2 made and lost (weight crossing LINK_THRESHOLD), potential field on/off."""
