@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from assembly.topology import pairwise_distances
@@ -106,6 +107,27 @@ def repulsive_force(positions_m: np.ndarray, mask: np.ndarray, params: ApfParams
     -------
     (N, 3) array F, ``F[i] = sum_j mask[i, j] f_ij``, f_ij pointing from j to i.
     """
+    p = np.asarray(positions_m, dtype=float)
+    z = pairwise_distances(p) if distances_m is None else np.asarray(distances_m, dtype=float)
+    if not _any_in_range(z, np.asarray(mask, dtype=float), float(params.z_max_m)):
+        return np.zeros_like(p)  # nobody within z_max of a known neighbour: the usual case
+    return repulsive_force_reference(p, mask, params, z, max_force_mps)
+
+
+@numba.njit(cache=True)
+def _any_in_range(z, mask, z_max):
+    """True if some pair i != j with mask[i, j] != 0 is within z_max."""
+    n = z.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if i != j and mask[i, j] != 0.0 and z[i, j] <= z_max:
+                return True
+    return False
+
+
+def repulsive_force_reference(positions_m: np.ndarray, mask: np.ndarray, params: ApfParams,
+                              distances_m: np.ndarray | None = None, max_force_mps: float = 1.0e4) -> np.ndarray:
+    """numpy implementation of :func:`repulsive_force` (also its path when some pair is in range)."""
     p = np.asarray(positions_m, dtype=float)
     diff = p[:, None, :] - p[None, :, :]  # p_i - p_j
     z = pairwise_distances(p) if distances_m is None else np.asarray(distances_m, dtype=float)

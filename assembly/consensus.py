@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from aircraft.state import S, check_fleet_state
@@ -33,6 +34,9 @@ MAX_HEADING_DEVIATION_RAD = math.radians(30.0)  # choice: |psi_ig - psi_l| is cl
 MAX_PITCH_DEVIATION_RAD = math.radians(8.0)  # choice: |theta_ig - theta_i0 - theta_l| clip
 SUB_SCHEDULE_WEIGHTS = {2: 1.0 / 6.0, 3: 1.0 / 4.0, 4: 1.0 / 3.0}  # Section 3.4: V_h weight on V_max
 ALL_ARRIVED_WEIGHT = 0.5  # Section 3.4: all arrived -> V_h = (V_max + V_min) / 2
+
+# state columns as plain ints (numba compile-time constants)
+_IV, _IPHI, _ITHETA, _IPSI = int(S.V), int(S.phi), int(S.theta), int(S.psi)
 
 
 def wrap_pi(a):
@@ -106,7 +110,8 @@ def reference_speed(n_arrived: int, n: int, V_min: float, V_max: float) -> float
     return w * V_max + (1.0 - w) * V_min
 
 
-def accompany_speed(V: np.ndarray, arrived: np.ndarray, A: np.ndarray, V_h: float, K_V: float) -> np.ndarray:
+def accompany_speed(V: np.ndarray, arrived: np.ndarray, A: np.ndarray, V_h: float, K_V: float,
+                    check: bool = True) -> np.ndarray:
     """Loose-formation speed consensus V_ig2 = V_h - sum_{j in N_to} a_ji K_V (V_i - V_j).
 
     Only arrived neighbours j count (N_to, Section 3.4). Computed for every i; the caller
@@ -119,13 +124,14 @@ def accompany_speed(V: np.ndarray, arrived: np.ndarray, A: np.ndarray, V_h: floa
     A : (N, N) adjacency
     V_h : float, m/s
     K_V : float, 1 (m/s per m/s)
+    check : bool, validate ``A`` (False on the guidance hot path: the mission builds A itself)
 
     Returns
     -------
     (N,) m/s (not clipped)
     """
     V = np.asarray(V, dtype=float)
-    A = _check_adjacency(A, V.shape[0]) * np.asarray(arrived, dtype=bool)[None, :]
+    A = (_check_adjacency(A, V.shape[0]) if check else A) * np.asarray(arrived, dtype=bool)[None, :]
     return V_h - K_V * laplacian_apply(A, V)
 
 
@@ -153,6 +159,15 @@ def coordinated_arrival_speed(remaining_m: np.ndarray, en_route: np.ndarray, V_m
     -------
     V (N,) m/s (V_plan where not en route), T_star_s float (0 when nobody is en route)
     """
+    v_plan = 0.5 * (V_min + V_max) if planning_speed_mps is None else float(planning_speed_mps)
+    V, T = _arrival_kernel(np.asarray(remaining_m, dtype=float), np.asarray(en_route, dtype=np.bool_),
+                           float(V_min), float(V_max), v_plan)
+    return V, float(T)
+
+
+def coordinated_arrival_speed_reference(remaining_m: np.ndarray, en_route: np.ndarray, V_min: float, V_max: float,
+                                        planning_speed_mps: float | None = None):
+    """numpy implementation of :func:`coordinated_arrival_speed` (the kernel's reference)."""
     L = np.maximum(np.asarray(remaining_m, dtype=float), 0.0)
     en = np.asarray(en_route, dtype=bool)
     v_plan = 0.5 * (V_min + V_max) if planning_speed_mps is None else float(planning_speed_mps)
@@ -164,6 +179,203 @@ def coordinated_arrival_speed(remaining_m: np.ndarray, en_route: np.ndarray, V_m
         return np.full(L.shape, v_plan), 0.0
     V = np.where(en, np.clip(L / T, V_min, V_max), v_plan)
     return V, T
+
+
+@numba.njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    """np.clip's scalar rule: NaN passes, else min(max(x, lo), hi) with numpy's comparisons."""
+    if x != x:
+        return x
+    m = x if x > lo else lo
+    return m if m < hi else hi
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(a):
+    """wrap_pi for one float."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@numba.njit(cache=True)
+def _arrival_kernel(L_raw, en, V_min, V_max, v_plan):
+    """coordinated_arrival_speed's arithmetic; numpy's max/min and Python's max/min rules."""
+    n = L_raw.shape[0]
+    L = np.empty(n)
+    any_en = False
+    L_max, L_min = 0.0, 0.0
+    for i in range(n):
+        x = L_raw[i]
+        L[i] = x if (x >= 0.0 or x != x) else 0.0
+        if en[i]:
+            if not any_en:
+                L_max, L_min, any_en = L[i], L[i], True
+            else:
+                # np.max / np.min propagate NaN
+                if L[i] > L_max or L[i] != L[i]:
+                    L_max = L[i] if L_max == L_max else L_max
+                if L[i] < L_min or L[i] != L[i]:
+                    L_min = L[i] if L_min == L_min else L_min
+    out = np.full(n, v_plan)
+    if not any_en:
+        return out, 0.0
+    a, b, c = L_max / V_max, L_max / v_plan, L_min / V_min
+    inner = c if c < b else b  # min(b, c)
+    T = inner if inner > a else a  # max(a, inner)
+    if T <= 0.0:
+        return out, 0.0
+    for i in range(n):
+        if en[i]:
+            out[i] = _clip(L[i] / T, V_min, V_max)
+    return out, T
+
+
+@numba.njit(cache=True)
+def _pairwise_block(a, lo, n):
+    """numpy's pairwise summation of a[lo:lo+n] for n <= 128 (one unrolled block)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+# numpy halves a run longer than 128 (at a multiple of 8) and recurses; numba cannot cache
+# recursive functions, so each level of the recursion is its own function.
+@numba.njit(cache=True)
+def _pw1(a, lo, n):
+    """Pairwise sum, n <= 256."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pairwise_block(a, lo, n2) + _pairwise_block(a, lo + n2, n - n2)
+
+
+@numba.njit(cache=True)
+def _pw2(a, lo, n):
+    """Pairwise sum, n <= 512."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pw1(a, lo, n2) + _pw1(a, lo + n2, n - n2)
+
+
+@numba.njit(cache=True)
+def _pw3(a, lo, n):
+    """Pairwise sum, n <= 1024."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pw2(a, lo, n2) + _pw2(a, lo + n2, n - n2)
+
+
+@numba.njit(cache=True)
+def _pairwise_sum_4(a, lo, n):
+    """Pairwise sum, n <= 2048."""
+    if n <= 128:
+        return _pairwise_block(a, lo, n)
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _pw3(a, lo, n2) + _pw3(a, lo + n2, n - n2)
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):
+    """numpy's pairwise summation of a[lo:lo+n] (its order, so row sums are bit-identical), n <= 2048."""
+    if n > 2048:
+        raise ValueError("pairwise sum: more than 2048 terms")
+    return _pairwise_sum_4(a, lo, n)
+
+
+@numba.njit(cache=True)
+def row_sums(A):
+    """``A.sum(axis=1)`` of a C-contiguous (N, M) array, bit-identical to numpy's."""
+    n = A.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _pairwise_sum(A[i], 0, A.shape[1])
+    return out
+
+
+@numba.njit(cache=True)
+def _centred(off):
+    """off - off.mean(axis=0) (numpy's sequential column sums)."""
+    n, k = off.shape
+    m = off[0].copy()
+    for i in range(1, n):
+        for c in range(k):
+            m[c] += off[i, c]
+    out = np.empty((n, k))
+    for i in range(n):
+        for c in range(k):
+            out[i, c] = off[i, c] - m[c] / n
+    return out
+
+
+@numba.njit(cache=True)
+def _slot_kernel(q, offsets, A):
+    """xi = q - (off - mean off) (:func:`slot_errors`) and deg = A.sum(axis=1)."""
+    oc = _centred(offsets)
+    n = q.shape[0]
+    xi = np.empty((n, 3))
+    for i in range(n):
+        for c in range(3):
+            xi[i, c] = q[i, c] - oc[i, c]
+    return xi, row_sums(A)
+
+
+@numba.njit(cache=True)
+def formation_rms_kernel(q, offsets):
+    """The rms of :func:`formation_error` from track positions q (N, 3), numpy's summation order."""
+    xi = q - _centred(offsets)
+    e = _centred(xi)
+    n = q.shape[0]
+    ss = np.empty(n)
+    for i in range(n):
+        ss[i] = _pairwise_sum(e[i] * e[i], 0, 3)
+    return np.sqrt(_pairwise_sum(ss, 0, n) / n)
+
+
+@numba.njit(cache=True)
+def _tight_kernel(xi, deg, AXi, Ath, Aphi, AV, A, X, th0, V_h, tan_l, psi_l, theta_l,
+                  K_dd, K_y, K_psi, K_h, K_theta, K_phi, K_x, K_V, unit, lim_d, lim_psi, lim_th):
+    """The arithmetic of :func:`tight_commands` given the numpy matrix products A @ z."""
+    n = xi.shape[0]
+    out = np.empty((n, 4))
+    prod = np.empty(n)
+    for i in range(n):
+        L0 = deg[i] * xi[i, 0] - AXi[i, 0]
+        L1 = deg[i] * xi[i, 1] - AXi[i, 1]
+        L2 = deg[i] * xi[i, 2] - AXi[i, 2]
+        dd0 = xi[i, 1] / unit
+        dd1 = (xi[i, 2] - xi[i, 0] * tan_l) / unit
+        psi_d = -_clip(K_dd * dd0, -lim_d, lim_d)
+        theta_d = -_clip(K_dd * dd1, -lim_d, lim_d)
+        for j in range(n):
+            prod[j] = A[i, j] * _wrap(X[i, _IPSI] - X[j, _IPSI])
+        alap = _pairwise_sum(prod, 0, n)
+        dpsi = psi_d - K_y * L1 - K_psi * alap
+        out[i, 3] = _wrap(psi_l + _clip(dpsi, -lim_psi, lim_psi))
+        dth = theta_d - K_h * L2 - K_theta * (deg[i] * X[i, _ITHETA] - Ath[i])
+        out[i, 2] = th0[i] + theta_l + _clip(dth, -lim_th, lim_th)
+        out[i, 1] = -K_phi * (deg[i] * X[i, _IPHI] - Aphi[i])
+        out[i, 0] = V_h - K_x * L0 - K_V * (deg[i] * X[i, _IV] - AV[i])
+    return out
 
 
 # ------------------------------------------------------------------ track frame
@@ -226,7 +438,8 @@ def track_errors(xi: np.ndarray, frame: TrackFrame) -> np.ndarray:
 
 # ------------------------------------------------------------------ Section 3.5: tight
 def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, track_a, track_b,
-                   theta_trim: np.ndarray, V_h: float, gains) -> np.ndarray:
+                   theta_trim: np.ndarray, V_h: float, gains, *, check: bool = True,
+                   frame: TrackFrame | None = None, track_positions_m: np.ndarray | None = None) -> np.ndarray:
     """Virtual-centre consensus commands of the tight formation (Section 3.5).
 
         theta_ig = theta_i0 + theta_l + theta_d - sum a K_h (l_hij - l_hij^d) - sum a K_theta (theta_i - theta_j)
@@ -253,7 +466,34 @@ def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, track_a, t
     Returns
     -------
     cmd (N, 4): [V_cmd m/s (not clipped), phi_cmd rad, theta_cmd rad, psi_cmd rad in [-pi, pi)]
+
+    Keyword-only (the guidance hot path): ``check=False`` skips validating X, A, offsets;
+    ``frame`` a cached :func:`track_frame` of (A, B); ``track_positions_m`` the (N, 3)
+    :func:`to_track` positions of X when the caller already has them. The arithmetic is a
+    numba kernel; the products A @ z stay numpy's (BLAS) calls, so results are those of
+    :func:`tight_commands_reference` bit for bit.
     """
+    if check:
+        X = check_fleet_state(X)
+        n = X.shape[0]
+        A = _check_adjacency(A, n)
+        offsets = np.asarray(offsets, dtype=float)
+        if offsets.shape != (n, 3):
+            raise ValueError(f"offsets must have shape ({n}, 3), got {offsets.shape}")
+    frame = track_frame(track_a, track_b) if frame is None else frame
+    q = to_track(X[:, S.x:S.h + 1], frame) if track_positions_m is None else track_positions_m
+    A = np.ascontiguousarray(A, dtype=float)
+    xi, deg = _slot_kernel(q, np.ascontiguousarray(offsets, dtype=float), A)
+    return _tight_kernel(xi, deg, A @ xi, A @ X[:, S.theta], A @ X[:, S.phi], A @ X[:, S.V], A, X,
+                         np.asarray(theta_trim, dtype=float), float(V_h), math.tan(frame.theta_l_rad),
+                         frame.psi_l_rad, frame.theta_l_rad, gains.K_dd, gains.K_y, gains.K_psi, gains.K_h,
+                         gains.K_theta, gains.K_phi, gains.K_x, gains.K_V, TRACK_ERROR_UNIT_M,
+                         MAX_TRACK_CORRECTION_RAD, MAX_HEADING_DEVIATION_RAD, MAX_PITCH_DEVIATION_RAD)
+
+
+def tight_commands_reference(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, track_a, track_b,
+                             theta_trim: np.ndarray, V_h: float, gains) -> np.ndarray:
+    """numpy implementation of :func:`tight_commands` (the kernel's reference)."""
     X = check_fleet_state(X)
     n = X.shape[0]
     A = _check_adjacency(A, n)

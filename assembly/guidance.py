@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Sequence
 
+import numba
 import numpy as np
 
 from aircraft.state import S, check_fleet_state
@@ -108,6 +109,95 @@ def apply_potential_field(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_W
     return V, psi, gam
 
 
+@numba.njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    """np.clip's scalar rule: NaN passes, else min(max(x, lo), hi) with numpy's comparisons."""
+    if x != x:
+        return x
+    m = x if x > lo else lo
+    return m if m < hi else hi
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(a):
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+_PA, _HOLD, _ACC, _TIGHT = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING), int(Phase.ACCOMPANYING), int(Phase.TIGHT)
+
+
+@numba.njit(cache=True)
+def _compose_kernel(ph, have, V_sb, psi_sb, h_sb, h, V, climb, tau, bank, head, fpa, V_arr, V_acc, tc, th0, F):
+    """Each aircraft's phase law (see the module docstring) and the masked repulsion.
+
+    Returns law (5, N) [V_c, phi_c, gamma_c, psi_c (NaN = bank only), psi_dir], F (N, 3)
+    zeroed in STANDBY, and whether any aircraft feels a repulsion.
+    """
+    n = ph.shape[0]
+    law = np.empty((5, n))
+    Fm = np.zeros((n, 3))
+    any_active = False
+    for i in range(n):
+        p = ph[i]
+        if not have or p < _PA:  # STANDBY: straight and level at the initial speed and heading
+            Vm = V[i] if (V[i] >= 1.0 or V[i] != V[i]) else 1.0
+            law[0, i] = V_sb[i]
+            law[1, i] = 0.0
+            law[2, i] = _clip((h_sb[i] - h[i]) / (Vm * tau), -climb, climb)
+            law[3, i] = psi_sb[i]
+            law[4, i] = psi_sb[i]
+        elif p == _PA:
+            law[0, i] = V_arr[i]
+            law[1, i] = bank[i]
+            law[2, i] = fpa[i]
+            law[3, i] = np.nan
+            law[4, i] = head[i]
+        elif p < _TIGHT:  # HOLDING, ACCOMPANYING
+            law[0, i] = V_acc[i]
+            law[1, i] = 0.0
+            law[2, i] = fpa[i]
+            law[3, i] = head[i]
+            law[4, i] = head[i]
+        else:  # TIGHT, COMPLETE
+            law[0, i] = tc[i, 0]
+            law[1, i] = tc[i, 1]
+            law[2, i] = tc[i, 2] - th0[i]
+            law[3, i] = tc[i, 3]
+            law[4, i] = tc[i, 3]
+        if p > 0:
+            for k in range(3):
+                Fm[i, k] = F[i, k]
+                if F[i, k] != 0.0:
+                    any_active = True
+    return law, Fm, any_active
+
+
+@numba.njit(cache=True)
+def _finish_kernel(V_b, psi_b, gam_b, blended, Fm, law, th0, V_min, V_max, max_fp, slew, V0, lo, hi):
+    """Heading / bank after the field, flight-path and speed limits, speed slew -> cmd (N, 4)."""
+    n = th0.shape[0]
+    cmd = np.empty((n, 4))
+    for i in range(n):
+        phi_c, psi_c = law[1, i], law[3, i]
+        wd = _wrap(law[4, i])
+        pb = psi_b[i] if blended else wd
+        dpsi = _wrap(pb - wd)
+        bank_only = psi_c != psi_c
+        # a bank-only (path-following) aircraft under the field flies the blended heading itself
+        avoiding = bank_only and (Fm[i, 0] != 0.0 or Fm[i, 1] != 0.0 or Fm[i, 2] != 0.0)
+        cmd[i, 1] = 0.0 if avoiding else phi_c
+        if avoiding:
+            cmd[i, 3] = pb
+        elif bank_only:
+            cmd[i, 3] = np.nan
+        else:
+            cmd[i, 3] = _wrap(psi_c + dpsi)
+        cmd[i, 2] = th0[i] + _clip(gam_b[i], -max_fp, max_fp)
+        Vc = _clip(V_b[i], V_min, V_max)
+        cmd[i, 0] = V0[i] + _clip(Vc - V0[i], lo, hi) if slew else Vc
+    return cmd
+
+
 class FleetGuidance:
     """The guidance layer of the whole fleet (state: follower arc lengths, phase machine).
 
@@ -139,6 +229,10 @@ class FleetGuidance:
         self._V_prev: tuple[float, np.ndarray] | None = None  # (t, V_cmd) of the last step
         self.loose_offsets_m = np.asarray(scenario.formation.loose_offsets_m, dtype=float).copy()
         self.tight_offsets_m = np.asarray(scenario.formation.tight_offsets_m, dtype=float).copy()
+        self._track_frame: consensus.TrackFrame | None = None
+        self._zeros3 = np.zeros((self.n, 3))  # read-only placeholders for the kernels
+        self._zeros4 = np.zeros((self.n, 4))
+        self._nan_n = np.full(self.n, np.nan)
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -169,7 +263,95 @@ class FleetGuidance:
 
     # ------------------------------------------------------------------ one step
     def step(self, t: float, X: np.ndarray, A, F: np.ndarray | None = None,
-             theta_trim_rad: np.ndarray | None = None) -> GuidanceOutput:
+             theta_trim_rad: np.ndarray | None = None, check: bool = True) -> GuidanceOutput:
+        """Advance the phases and compute the fleet's commands (the fast path of :meth:`step_reference`).
+
+        Same parameters and results as :meth:`step_reference`, bit for bit; ``check=False``
+        skips validating X, A and F (the mission's hot path, which builds them itself). The
+        phase laws are selected per aircraft inside numba kernels; the transcendental
+        functions and matrix products stay numpy calls (see :mod:`assembly.path_following`).
+        """
+        n = self.n
+        if check:
+            X = check_fleet_state(X)
+            A = np.asarray(getattr(A, "A", A), dtype=float)
+            if A.shape != (n, n):
+                raise ValueError(f"FleetGuidance.step: adjacency shape {A.shape}; expected ({n}, {n})")
+            if F is not None and np.shape(F) != (n, 3):
+                raise ValueError(f"FleetGuidance.step: F shape {np.shape(F)}; expected ({n}, 3) m/s")
+        else:
+            A = getattr(A, "A", A)
+        F = self._zeros3 if F is None else np.asarray(F, dtype=float)
+        th0 = (X[:, S.alpha] * np.cos(X[:, S.phi]) if theta_trim_rad is None
+               else np.asarray(theta_trim_rad, dtype=float))
+        V, psi = X[:, S.V], X[:, S.psi]
+        mach = self.machine
+        events: list = []
+        T_star, V_h = 0.0, consensus.reference_speed(mach.n_arrived, n, self.V_min, self.V_max)
+        remaining = self._nan_n
+        fc_bank = fc_head = fc_gam = V_arr = V_acc = self._nan_n
+        tc = self._zeros4
+        have = self.tracks is not None
+        if have:
+            fc = pf.follow(self.tracks, X[:, S.x:S.h + 1], psi, V, self.sc.path_following, self._s_prev)
+            self._s_prev = fc.s_m
+            remaining = fc.remaining_m
+            dist = np.linalg.norm(X[:, S.x:S.h + 1] - self.points_m, axis=1)
+            ph = mach.phase
+            q = None
+            f = self.sc.formation
+            if ph.min() == Phase.TIGHT and ph.max() == Phase.TIGHT:  # the machine checks completion
+                q = consensus.to_track(X[:, S.x:S.h + 1], self._frame())
+            events += mach.update(t, X, remaining, dist, check=False, track_positions_m=q)
+            ph = mach.phase
+            n_arr = mach.n_arrived
+            V_h = consensus.reference_speed(n_arr, n, self.V_min, self.V_max)
+            fc_bank, fc_head, fc_gam = fc.bank_rad, fc.heading_rad, fc.flight_path_rad
+            pmin, pmax = int(ph.min()), int(ph.max())
+            if pmin <= Phase.POINT_ASSEMBLY <= pmax:
+                V_arr, T_star = consensus.coordinated_arrival_speed(remaining, ph == Phase.POINT_ASSEMBLY,
+                                                                    self.V_min, self.V_max)
+                if n_arr > 0:
+                    V_arr = np.maximum(V_arr, V_h)  # Section 3.4: the aircraft behind stay faster
+            if pmin <= Phase.ACCOMPANYING and pmax >= Phase.HOLDING:
+                V_acc = consensus.accompany_speed(V, mach.arrived, A, V_h, self.sc.gains.K_V, check=False)
+            if pmax >= Phase.TIGHT:
+                frame = self._frame()
+                if q is None:
+                    q = consensus.to_track(X[:, S.x:S.h + 1], frame)
+                tc = consensus.tight_commands(X, A, self.desired_offsets(t), f.track_point_a_m, f.track_point_b_m,
+                                              th0, V_h, self.sc.gains, check=False, frame=frame,
+                                              track_positions_m=q)
+        else:
+            ph = mach.phase
+        law, Fm, any_active = _compose_kernel(
+            ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m,
+            X[:, S.h], V, self.sc.dubins.max_climb_angle_rad, ALTITUDE_HOLD_TIME_CONSTANT_S,
+            fc_bank, fc_head, fc_gam, V_arr, V_acc, tc, th0, F)
+        V_c, phi_c, gam_c, psi_c, psi_dir = law[0], law[1], law[2], law[3], law[4]
+        if any_active:  # Section 3.2: the repulsion acts in every phase after STANDBY
+            V_b, psi_b, gam_b = apply_potential_field(V_c, psi_dir, gam_c, Fm, self.right_of_way_gain)
+        else:
+            V_b, psi_b, gam_b = V_c, psi_dir, gam_c
+        if self._V_prev is not None:
+            t0, V0 = self._V_prev
+            slew, step = True, SPEED_COMMAND_RATE_MPS2 * max(t - t0, 0.0)
+        else:
+            slew, step, V0 = False, 0.0, V_c
+        cmd = _finish_kernel(V_b, psi_b, gam_b, any_active, Fm, law, th0, self.V_min, self.V_max, MAX_FLIGHT_PATH_RAD,
+                             slew, V0, -step, step)
+        self._V_prev = (t, cmd[:, 0].copy())
+        return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
+
+    def _frame(self) -> consensus.TrackFrame:
+        """The formation's track frame (A -> B), built once on first use."""
+        if self._track_frame is None:
+            f = self.sc.formation
+            self._track_frame = consensus.track_frame(f.track_point_a_m, f.track_point_b_m)
+        return self._track_frame
+
+    def step_reference(self, t: float, X: np.ndarray, A, F: np.ndarray | None = None,
+                       theta_trim_rad: np.ndarray | None = None) -> GuidanceOutput:
         """Advance the phases and compute the fleet's commands.
 
         Parameters
@@ -207,7 +389,7 @@ class FleetGuidance:
         T_star, V_h = 0.0, consensus.reference_speed(self.machine.n_arrived, n, self.V_min, self.V_max)
 
         if self.tracks is not None:
-            fc = pf.follow(self.tracks, X[:, S.x:S.h + 1], psi, V, self.sc.path_following, self._s_prev)
+            fc = pf.follow_reference(self.tracks, X[:, S.x:S.h + 1], psi, V, self.sc.path_following, self._s_prev)
             self._s_prev = fc.s_m
             remaining = fc.remaining_m
             dist = np.linalg.norm(X[:, S.x:S.h + 1] - self.points_m, axis=1)
@@ -218,7 +400,7 @@ class FleetGuidance:
 
             # POINT_ASSEMBLY: the follower's bank (psi_cmd NaN), time-coordinated speed
             m = ph == Phase.POINT_ASSEMBLY
-            V_arr, T_star = consensus.coordinated_arrival_speed(remaining, m, self.V_min, self.V_max)
+            V_arr, T_star = consensus.coordinated_arrival_speed_reference(remaining, m, self.V_min, self.V_max)
             if arrived.any():
                 V_arr = np.maximum(V_arr, V_h)  # Section 3.4: the aircraft behind stay faster
             V_c = np.where(m, V_arr, V_c)
@@ -241,7 +423,7 @@ class FleetGuidance:
             if m.any():
                 f = self.sc.formation
                 off = self.desired_offsets(t)
-                tc = consensus.tight_commands(X, A, off, f.track_point_a_m, f.track_point_b_m, th0, V_h,
+                tc = consensus.tight_commands_reference(X, A, off, f.track_point_a_m, f.track_point_b_m, th0, V_h,
                                               self.sc.gains)
                 V_c = np.where(m, tc[:, 0], V_c)
                 phi_c = np.where(m, tc[:, 1], phi_c)

@@ -195,11 +195,12 @@ class Mission:
             if self.ground.ready:
                 events += self._allocate(t, X)
         pos = X[:, [S.x, S.y, S.h]]
-        topo = topology.adjacency(pos, self.g1, self.sc.topology, variable=self.variable)
+        topo = topology.adjacency(pos, self.g1, self.sc.topology, variable=self.variable, check=False)
         A = topo.A
         # Who repels whom (Section 3.2): only aircraft that know each other's position.
         F = apf.repulsive_force(pos, A, self.sc.apf, distances_m=topo.distances_m)
-        out = self.guidance.step(t, X, A, F, theta_trim_rad=self.theta_trim)
+        # X comes from the FDM (which checks it), A and F are built just above: no re-validation
+        out = self.guidance.step(t, X, A, F, theta_trim_rad=self.theta_trim, check=False)
         events += out.events
         events += self._topology_events(t, topo, F)
         cmd = out.cmd
@@ -247,17 +248,19 @@ class Mission:
         """Links of G2 made and lost (weight crossing LINK_THRESHOLD), potential field on/off."""
         events = []
         linked = (topo.A2 > LINK_THRESHOLD)
-        linked = linked | linked.T
-        changed = np.argwhere(np.triu(linked != self._links, 1))
-        for i, j in changed:
-            what = "link_made" if linked[i, j] else "link_lost"
-            events.append((t, 0, what, f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
-                                       f"at {topo.distances_m[i, j]:.0f} m"))
+        linked |= linked.T
+        if not np.array_equal(linked, self._links):  # the Python loop only when a link changes
+            changed = np.argwhere(np.triu(linked != self._links, 1))
+            for i, j in changed:
+                what = "link_made" if linked[i, j] else "link_lost"
+                events.append((t, 0, what, f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
+                                           f"at {topo.distances_m[i, j]:.0f} m"))
         self._links = linked
-        active = np.any(F != 0.0, axis=1)
-        for i in np.flatnonzero(active != self._apf_active):
-            events.append((t, int(i) + 1, "apf_on" if active[i] else "apf_off",
-                           f"|F| = {np.linalg.norm(F[i]):.1f} m/s"))
+        active = (F != 0.0).any(axis=1)
+        if not np.array_equal(active, self._apf_active):
+            for i in np.flatnonzero(active != self._apf_active):
+                events.append((t, int(i) + 1, "apf_on" if active[i] else "apf_off",
+                               f"|F| = {np.linalg.norm(F[i]):.1f} m/s"))
         self._apf_active = active
         return events
 

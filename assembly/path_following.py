@@ -20,10 +20,12 @@ Past its end a path continues straight along its final heading (the loose format
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 
+import numba
 import numpy as np
 
 from aircraft.units import DEG_TO_RAD, G0_MPS2
@@ -83,6 +85,11 @@ class FleetTracks:
     def n(self) -> int:
         return int(self.x.shape[0])
 
+    @functools.cached_property
+    def packed(self) -> np.ndarray:
+        """(6, N, M) C-contiguous stack of x, y, h, psi, s, kappa: one argument for the numba kernel."""
+        return np.ascontiguousarray(np.stack([self.x, self.y, self.h, self.psi, self.s, self.kappa]))
+
 
 def build_tracks(paths: Sequence[DubinsPath], step_m: float = 20.0) -> FleetTracks:
     """Sample each aircraft's path every ``step_m`` (or less) into padded arrays."""
@@ -139,6 +146,15 @@ def follow(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray
         ``search_window_m / 4`` behind to ``search_window_m`` ahead of it, which keeps the
         follower on the right branch where a path passes near itself. None: whole path.
     """
+    if s_prev_m is not None:
+        return _follow_windowed(tracks, np.asarray(positions_m, dtype=float), np.asarray(heading_rad, dtype=float),
+                                np.asarray(speed_mps, dtype=float), gains, np.asarray(s_prev_m, dtype=float))
+    return follow_reference(tracks, positions_m, heading_rad, speed_mps, gains, s_prev_m)
+
+
+def follow_reference(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray, speed_mps: np.ndarray,
+                     gains: PathFollowerGains, s_prev_m: np.ndarray | None = None) -> FollowCommand:
+    """The numpy implementation of :func:`follow` (the reference the kernels are tested against)."""
     p = np.asarray(positions_m, dtype=float)
     psi = np.asarray(heading_rad, dtype=float)
     V = np.maximum(np.asarray(speed_mps, dtype=float), 1.0)
@@ -177,6 +193,133 @@ def follow(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray
     gam = np.clip(tracks.gamma_rad + (h_q - p[:, 2]) / (V * gains.altitude_time_constant_s),
                   -gains.climb_limit_rad, gains.climb_limit_rad)
     return FollowCommand(bank, wrap_angle(psi_c), gam, h_q, e, s_q, np.maximum(tracks.length_m - s_q, 0.0))
+
+
+# ---------------------------------------------------------------- numba fast path of follow()
+# Same arithmetic as follow_reference, operation by operation (no fastmath, so no FMA
+# contraction): the kernels do the nearest-point search and the +-*/ and clips; the
+# transcendental functions (sin, cos, arctan) stay numpy calls between the kernels, since
+# numpy's SIMD arctan differs from libm's in the last bit and the outputs must stay identical.
+
+@numba.njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    """np.clip's scalar rule: NaN passes, else min(max(x, lo), hi) with numpy's comparisons."""
+    if x != x:
+        return x
+    m = x if x > lo else lo
+    return m if m < hi else hi
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(a):
+    """(a + pi) % 2 pi - pi, as wrap_angle / consensus.wrap_pi."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@numba.njit(cache=True)
+def _nearest_kernel(T, n_valid, ds, p, s_prev, w):
+    """Windowed nearest point and its projection. Returns (6, N): qx, qy, psi_q, s_q, h_q, kappa."""
+    n = p.shape[0]
+    out = np.empty((6, n))
+    lo = -(w // 4)
+    for i in range(n):
+        nmax = n_valid[i] - 1
+        j0 = np.rint(s_prev[i] / ds[i])
+        j0 = 0.0 if j0 < 0.0 else j0
+        j0 = float(nmax) if j0 > nmax else j0
+        j0i = int(j0)
+        px, py = p[i, 0], p[i, 1]
+        best = np.inf
+        jn = 0
+        first = True
+        for k in range(lo, w + 1):
+            j = j0i + k
+            j = 0 if j < 0 else (nmax if j > nmax else j)
+            dx = T[0, i, j] - px
+            dy = T[1, i, j] - py
+            d2 = dx * dx + dy * dy
+            if first or d2 < best or (d2 != d2 and best == best):
+                best, jn, first = d2, j, False
+                if d2 != d2:
+                    break  # np.argmin returns the first NaN
+        # the two segments around jn; keep the closer projection (first on a tie)
+        bq, ba, bt, bx, by = np.inf, 0, 0.0, 0.0, 0.0
+        for c in range(2):
+            a = (jn - 1 if jn - 1 > 0 else 0) if c == 0 else jn
+            b = a + 1
+            ax, ay = T[0, i, a], T[1, i, a]
+            ux, uy = T[0, i, b] - ax, T[1, i, b] - ay
+            den = ux * ux + uy * uy
+            den = den if den >= 1e-12 else 1e-12
+            t = _clip(((px - ax) * ux + (py - ay) * uy) / den, 0.0, 1.0)
+            qx, qy = ax + t * ux, ay + t * uy
+            dqx, dqy = px - qx, py - qy
+            dq = dqx * dqx + dqy * dqy
+            if c == 0 or dq < bq:
+                bq, ba, bt, bx, by = dq, a, t, qx, qy
+        a, b, tt = ba, ba + 1, bt
+        psa = T[3, i, a]
+        out[0, i] = bx
+        out[1, i] = by
+        out[2, i] = psa + tt * _wrap(T[3, i, b] - psa)
+        out[3, i] = T[4, i, a] + tt * (T[4, i, b] - T[4, i, a])
+        out[4, i] = T[2, i, a] + tt * (T[2, i, b] - T[2, i, a])
+        out[5, i] = T[5, i, a]
+    return out
+
+
+@numba.njit(cache=True)
+def _cross_track_kernel(p, q, sin_psi, cos_psi, k_e):
+    """e = -(x - qx) sin psi_q + (y - qy) cos psi_q and k_e e, (2, N)."""
+    n = p.shape[0]
+    out = np.empty((2, n))
+    for i in range(n):
+        e = -(p[i, 0] - q[0, i]) * sin_psi[i] + (p[i, 1] - q[1, i]) * cos_psi[i]
+        out[0, i] = e
+        out[1, i] = k_e * e
+    return out
+
+
+@numba.njit(cache=True)
+def _turn_kernel(q, atan_e, psi, V_in, chi_scaled, k_psi, g0):
+    """psi_c, V (>= 1) and the bank argument V psidot / g, (3, N)."""
+    n = psi.shape[0]
+    out = np.empty((3, n))
+    for i in range(n):
+        V = V_in[i] if (V_in[i] >= 1.0 or V_in[i] != V_in[i]) else 1.0
+        psi_c = q[2, i] - chi_scaled * atan_e[i]
+        psidot = V * q[5, i] + k_psi * _wrap(psi_c - psi[i])
+        out[0, i] = psi_c
+        out[1, i] = V
+        out[2, i] = V * psidot / g0
+    return out
+
+
+@numba.njit(cache=True)
+def _follow_out_kernel(q, turn, atan_b, h, gamma, length, bank_lim, tau, climb_lim):
+    """bank, wrapped psi_c, gamma_c and remaining length, (4, N)."""
+    n = h.shape[0]
+    out = np.empty((4, n))
+    for i in range(n):
+        out[0, i] = _clip(atan_b[i], -bank_lim, bank_lim)
+        out[1, i] = _wrap(turn[0, i])
+        out[2, i] = _clip(gamma[i] + (q[4, i] - h[i]) / (turn[1, i] * tau), -climb_lim, climb_lim)
+        r = length[i] - q[3, i]
+        out[3, i] = r if (r >= 0.0 or r != r) else 0.0
+    return out
+
+
+def _follow_windowed(tracks: FleetTracks, p: np.ndarray, psi: np.ndarray, V: np.ndarray,
+                     gains: PathFollowerGains, s_prev: np.ndarray) -> FollowCommand:
+    """:func:`follow` with ``s_prev_m`` given: numba kernels + numpy transcendental functions."""
+    w = int(math.ceil(gains.search_window_m / float(tracks.ds_m.min())))
+    q = _nearest_kernel(tracks.packed, tracks.n_valid, tracks.ds_m, p, s_prev, w)
+    ct = _cross_track_kernel(p, q, np.sin(q[2]), np.cos(q[2]), gains.cross_track_gain_per_m)
+    turn = _turn_kernel(q, np.arctan(ct[1]), psi, V, gains.approach_angle_rad * (2.0 / math.pi),
+                        gains.heading_gain_per_s, G0_MPS2)
+    o = _follow_out_kernel(q, turn, np.arctan(turn[2]), p[:, 2], tracks.gamma_rad, tracks.length_m,
+                           gains.bank_limit_rad, gains.altitude_time_constant_s, gains.climb_limit_rad)
+    return FollowCommand(o[0], o[1], o[2], q[4], ct[0], q[3], o[3])
 
 
 def remaining_length_m(tracks: FleetTracks, s_m) -> np.ndarray:

@@ -90,6 +90,8 @@ class PhaseMachine:
 
     # ------------------------------------------------------------------ transitions
     def _set(self, t: float, idx: np.ndarray, new: Phase, events: list) -> None:
+        if not idx.any():
+            return
         for i in np.flatnonzero(idx):
             old = Phase(int(self.phase[i]))
             if old >= new:
@@ -99,7 +101,9 @@ class PhaseMachine:
             events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}"))
 
     def _fleet_events(self, t: float, events: list) -> None:
-        fp = self.fleet_phase
+        fp = int(self.phase.min())
+        if fp <= self._fleet_phase:
+            return
         while self._fleet_phase < fp:  # one event per fleet phase entered, in order
             self._fleet_phase = Phase(int(self._fleet_phase) + 1)
             if self._fleet_phase == Phase.HOLDING and fp > Phase.HOLDING:
@@ -126,7 +130,8 @@ class PhaseMachine:
         return events
 
     def update(self, t: float, X: np.ndarray, remaining_length_m: np.ndarray,
-               distance_to_point_m: np.ndarray) -> list[Event]:
+               distance_to_point_m: np.ndarray, check: bool = True,
+               track_positions_m: np.ndarray | None = None) -> list[Event]:
         """Advance the phases at time ``t``.
 
         Parameters
@@ -139,29 +144,43 @@ class PhaseMachine:
         Returns
         -------
         list of events ``(t, aircraft, event, detail)``; each transition is reported once.
+
+        ``check=False`` skips validating X (the guidance hot path); ``track_positions_m``
+        optionally gives X's (N, 3) positions in the formation's track frame
+        (:func:`assembly.consensus.to_track`), used for the completion test in TIGHT.
         """
-        X = check_fleet_state(X)
+        if check:
+            X = check_fleet_state(X)
         L = np.asarray(remaining_length_m, dtype=float)
         d = np.asarray(distance_to_point_m, dtype=float)
         events: list = []
         t = float(t)
+        ph = self.phase
 
         # Section 3.3: arrival within the radius of the point, or at the path's end.
-        en_route = self.phase == Phase.POINT_ASSEMBLY
-        now = en_route & ((d <= self.cfg.arrival_radius_m) | (L <= PATH_END_TOLERANCE_M))
-        for i in np.flatnonzero(now):
-            self.arrival_time_s[i] = t
-            events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path {max(L[i], 0.0):.1f} m, "
-                                                     f"{int(self.arrived.sum())} of {self.n} arrived"))
-        if self.arrived.all():
-            # Section 3.4: all arrived -> the accompanying phase for everyone.
-            self._set(t, self.phase < Phase.ACCOMPANYING, Phase.ACCOMPANYING, events)
+        pmin, pmax = int(ph.min()), int(ph.max())
+        if pmin <= Phase.POINT_ASSEMBLY <= pmax:
+            en_route = ph == Phase.POINT_ASSEMBLY
+            now = en_route & ((d <= self.cfg.arrival_radius_m) | (L <= PATH_END_TOLERANCE_M))
+            for i in np.flatnonzero(now):
+                self.arrival_time_s[i] = t
+                events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path "
+                                                         f"{max(L[i], 0.0):.1f} m, "
+                                                         f"{int(self.arrived.sum())} of {self.n} arrived"))
         else:
+            now = None
+        if pmin >= Phase.ACCOMPANYING:
+            pass  # everyone arrived and already accompanying or beyond: no transition here
+        elif self.arrived.all():
+            # Section 3.4: all arrived -> the accompanying phase for everyone.
+            self._set(t, ph < Phase.ACCOMPANYING, Phase.ACCOMPANYING, events)
+        elif now is not None:
             self._set(t, now, Phase.HOLDING, events)
 
         V = X[:, S.V]
-        spread = consensus.speed_spread(V)
-        if np.all(self.phase == Phase.ACCOMPANYING):
+        spread = float(V.max() - V.min())  # consensus.speed_spread
+        pmin, pmax = int(ph.min()), int(ph.max())
+        if pmin == pmax == Phase.ACCOMPANYING:
             if spread < self.cfg.accompany_settle_speed_mps:
                 if self._settle_since_s is None:
                     self._settle_since_s = t
@@ -169,9 +188,13 @@ class PhaseMachine:
                     self._set(t, np.ones(self.n, bool), Phase.TIGHT, events)
             else:
                 self._settle_since_s = None
-        elif np.all(self.phase == Phase.TIGHT):
+        elif pmin == pmax == Phase.TIGHT:
             f = self.formation
-            rms, _ = consensus.formation_error(X, self.tight_offsets_m, f.track_point_a_m, f.track_point_b_m)
+            if track_positions_m is None:
+                track_positions_m = consensus.to_track(X[:, S.x:S.h + 1],
+                                                       consensus.track_frame(f.track_point_a_m, f.track_point_b_m))
+            rms = float(consensus.formation_rms_kernel(np.ascontiguousarray(track_positions_m),
+                                                       np.ascontiguousarray(self.tight_offsets_m)))
             t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
             ok = (t - t0 >= f.compression_time_s and rms < self.cfg.complete_position_error_m
                   and spread < self.cfg.complete_speed_spread_mps)

@@ -13,9 +13,11 @@ over the whole range; it is read as above (NOTES.md).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
@@ -48,15 +50,22 @@ class Topology:
     """The graphs at one instant; all (N, N) except ``distances_m``' diagonal (zero).
 
     ``A1, A2, A`` adjacency (``A[i, j]``: i receives from j), ``D`` in-degree (diagonal
-    matrix), ``L = D - A``, ``distances_m`` pairwise 3-D distances.
+    matrix), ``L = D - A``, ``distances_m`` pairwise 3-D distances. ``D`` and ``L`` are
+    computed on first access (the guidance loop never reads them).
     """
 
     A1: np.ndarray
     A2: np.ndarray
     A: np.ndarray
-    D: np.ndarray
-    L: np.ndarray
     distances_m: np.ndarray
+
+    @functools.cached_property
+    def D(self) -> np.ndarray:
+        return np.diag(self.A.sum(axis=1))
+
+    @functools.cached_property
+    def L(self) -> np.ndarray:
+        return self.D - self.A
 
     @property
     def L1(self) -> np.ndarray:
@@ -114,7 +123,7 @@ def pairwise_distances(positions_m: np.ndarray) -> np.ndarray:
 
 
 def adjacency(positions_m: np.ndarray, g1: np.ndarray, params: TopologyParams,
-              variable: bool = True, distances_m: np.ndarray | None = None) -> Topology:
+              variable: bool = True, distances_m: np.ndarray | None = None, check: bool = True) -> Topology:
     """The graphs G1, G2 and G = G1 + G2 for the current positions (Section 3.1).
 
     Parameters
@@ -126,12 +135,60 @@ def adjacency(positions_m: np.ndarray, g1: np.ndarray, params: TopologyParams,
         False gives the static topology (A2 = 0), the ablation of Section 4.
     distances_m : (N, N) array, optional
         Precomputed pairwise distances (saves one O(N^2) pass when the caller has them).
+    check : bool
+        Validate the shapes (False on the mission's hot path).
 
     Returns
     -------
     Topology
         ``A2[i, j] = f(z_ij)`` where ``z_ij <= R_c``, ``i != j`` and ``A1[i, j] == 0``.
     """
+    p = np.asarray(positions_m, dtype=float)
+    n = p.shape[0]
+    if check:
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"positions_m: shape {p.shape}; expected (N, 3) x, y, h in metres")
+        if np.shape(g1) != (n, n):
+            raise ValueError(f"g1: shape {np.shape(g1)}; expected ({n}, {n}) for {n} aircraft")
+    g1 = np.ascontiguousarray(g1)
+    z = pairwise_distances(p) if distances_m is None else np.ascontiguousarray(distances_m, dtype=float)
+    R = float(params.comm_radius_m)
+    arg = _weight_argument_kernel(z, float(params.c0), R, float(params.h))
+    A1, A2, A = _graphs_kernel(z, g1 != 0, np.exp(arg), R, bool(variable))
+    return Topology(A1=A1, A2=A2, A=A, distances_m=z)
+
+
+@numba.njit(cache=True)
+def _weight_argument_kernel(z, c0, R, h):
+    """c0 z / R_c - h for every pair (the argument of exp in :func:`link_weight`)."""
+    n = z.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = c0 * z[i, j] / R - h
+    return out
+
+
+@numba.njit(cache=True)
+def _graphs_kernel(z, g1, e, R, variable):
+    """A1 (diagonal cleared), A2 = f(z) = 1 / (1 + e) inside R_c off G1, A = A1 + A2."""
+    n = z.shape[0]
+    A1 = np.zeros((n, n))
+    A2 = np.zeros((n, n))
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            if i != j and g1[i, j]:
+                A1[i, j] = 1.0
+            elif variable and i != j and z[i, j] <= R:
+                A2[i, j] = 1.0 / (1.0 + e[i, j])
+            A[i, j] = A1[i, j] + A2[i, j]
+    return A1, A2, A
+
+
+def adjacency_reference(positions_m: np.ndarray, g1: np.ndarray, params: TopologyParams,
+                        variable: bool = True, distances_m: np.ndarray | None = None) -> Topology:
+    """numpy implementation of :func:`adjacency` (the kernels' reference)."""
     p = np.asarray(positions_m, dtype=float)
     n = p.shape[0]
     if p.ndim != 2 or p.shape[1] != 3:
@@ -148,9 +205,7 @@ def adjacency(positions_m: np.ndarray, g1: np.ndarray, params: TopologyParams,
     else:
         A2 = np.zeros((n, n))
     A = A1 + A2
-    deg = A.sum(axis=1)
-    D = np.diag(deg)
-    return Topology(A1=A1, A2=A2, A=A, D=D, L=D - A, distances_m=z)
+    return Topology(A1=A1, A2=A2, A=A, distances_m=z)
 
 
 def algebraic_connectivity(L: np.ndarray) -> float:

@@ -1,4 +1,4 @@
-"""Time one guidance step (FleetGuidance.step) for N = 5 and N = 100 aircraft.
+"""Time one guidance step (FleetGuidance.step, and the mission's whole guidance step) for N = 5 and 100.
 
     python scripts/bench_fleet_guidance.py
 
@@ -57,7 +57,44 @@ def bench(n: int, reps: int = 200) -> dict:
     return out
 
 
+def bench_whole(n: int, reps: int = 200) -> dict:
+    """The mission's whole guidance step: topology + APF + FleetGuidance.step + topology events."""
+    from assembly.mission import Mission, MissionOptions
+    sc, start = fleet_scenario(n)
+    m = Mission.__new__(Mission)  # only the state _topology_events needs
+    m._links = np.zeros((n, n), bool)
+    m._apf_active = np.zeros(n, bool)
+    g = FleetGuidance(sc)
+    R = dubins.planning_radius_m(sc.dubins.bank_limit_rad)
+    pts = start + np.array([15000.0, 0.0, 0.0])
+    g.start_assembly(0.0, [dubins.plan_path(start[i], 0.0, pts[i], 0.0, R, sc.dubins.max_climb_angle_rad)
+                           for i in range(n)])
+    X = kf.initial_state(start, np.zeros(n), np.full(n, 150.0))
+    G1, th = sc.g1_matrix(), X[:, S.theta].copy()
+    out = {}
+    for label in ("point_assembly", "tight"):
+        if label == "tight":
+            g.machine.phase[:] = int(Phase.TIGHT)
+            g.machine.fleet_phase_start_s[Phase.TIGHT] = 0.0
+
+        def one(t):
+            pos = X[:, [S.x, S.y, S.h]]
+            topo = topology.adjacency(pos, G1, sc.topology, check=False)
+            F = apf.repulsive_force(pos, topo.A, sc.apf, distances_m=topo.distances_m)
+            g.step(t, X, topo.A, F, theta_trim_rad=th, check=False)
+            Mission._topology_events(m, t, topo, F)
+        one(0.1)
+        t0 = time.perf_counter()
+        for r in range(reps):
+            one(0.1 + 0.1 * r)
+        out[label] = 1e6 * (time.perf_counter() - t0) / reps
+    return out
+
+
 def main():
+    for n in (5, 100):
+        w = bench_whole(n)
+        print(f"N = {n:3d} whole guidance step: " + ", ".join(f"{k} {v:7.0f} us" for k, v in w.items()))
     for n in (5, 100):
         r = bench(n)
         print(f"N = {n:3d}: " + ", ".join(f"{k} {v:7.0f} us/step" for k, v in r.items()))
