@@ -11,6 +11,7 @@ they agree to rounding (tests/test_analytic_kernel.py).
 """
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import numpy as np
@@ -155,7 +156,13 @@ class AnalyticFleet:
         self._pqr_dot = self._rates_dot(self._X)
 
     def set_kinematic_disturbance(self, w1_rps: np.ndarray) -> None:
-        self._w1 = np.ascontiguousarray(_fleet_matrix(w1_rps, self.n, 3, "w1_rps"))
+        w = w1_rps
+        # Called every control step: a finite (N, 3) float64 array is taken as it is.
+        if (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.n, 3)
+                and w.flags.c_contiguous and math.isfinite(w.sum())):
+            self._w1 = w.copy()
+        else:
+            self._w1 = np.ascontiguousarray(_fleet_matrix(w1_rps, self.n, 3, "w1_rps"))
 
     def set_disturbance_moment(self, moment_nm: np.ndarray) -> None:
         self._mdist = np.ascontiguousarray(_fleet_matrix(moment_nm, self.n, 3, "moment_nm"))

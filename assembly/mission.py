@@ -149,7 +149,10 @@ class Mission:
         out_dir = Path(out_dir)
         wall0 = time.perf_counter()
         status, reason, fault = "completed", "", {}
-        self._eso_sq = np.zeros(6)
+        n_samples = int(self.opt.duration_s * self.sc.rates.guidance_hz) + 2
+        self._eso_t = np.empty(n_samples)
+        self._eso_att = np.empty((n_samples, self.n, 2))  # phi, theta
+        self._eso_w1_hat = np.empty((n_samples, self.n, 3))
         self._eso_count = 0
         self._control_k = 0
         self._links = np.zeros((self.n, self.n), dtype=bool)
@@ -225,7 +228,7 @@ class Mission:
         # or, where the backend cannot take it there (JSBSim), as the equivalent body moment.
         Xm = self.injector.apply(t, X, check=False)
         if self.kinematic_w1:
-            self.fdm.set_kinematic_disturbance(np.broadcast_to(self.disturbance.w1_rps(t), (self.n, 3)))
+            self.fdm.set_kinematic_disturbance(np.repeat(self.disturbance.w1_rps(t)[None, :], self.n, axis=0))
         elif self.disturbance.w1_on:
             self.fdm.set_disturbance_moment(self.injector.moment_nm)
         U = self.inner.update(t, Xm, cmd, check=False)
@@ -235,14 +238,28 @@ class Mission:
             self._accumulate_eso_error(t, X)
 
     def _accumulate_eso_error(self, t: float, X: np.ndarray) -> None:
-        """ESO error on w1 as the observer sees it (the rate-sensor disturbance leaks into
-        it: x1_dot = g (x2_meas - d) + w1), sampled at the guidance rate."""
+        """Keep a guidance-rate sample of the ESO's w1 estimate (the error is formed at the end)."""
+        k = self._eso_count
+        self._eso_t[k] = t
+        self._eso_att[k, :, 0] = X[:, S.phi]
+        self._eso_att[k, :, 1] = X[:, S.theta]
+        self._eso_w1_hat[k] = self.inner.w1_hat
+        self._eso_count = k + 1
+
+    def _eso_rms_error(self) -> dict | None:
+        """RMS error of the ESO's w1 estimate against w1 as the observer sees it: the rate-sensor
+        disturbance d leaks into it (x1_dot = g (x2_meas - d) + w1), so the target is w1 - g d."""
+        k = self._eso_count
+        if k == 0:
+            return None
         d = self.disturbance
-        gx = euler_rate_matrix(X[:, S.phi], X[:, S.theta])
-        w1 = d.w1_rps(t) if self.kinematic_w1 else 0.0
-        e = self.inner.w1_hat - (w1 - np.einsum("nij,j->ni", gx, d.rate_sensor_rps(t)))
-        self._eso_sq[:3] += np.sum(e * e, axis=0)
-        self._eso_count += self.n
+        t = self._eso_t[:k]
+        att = self._eso_att[:k]
+        gx = euler_rate_matrix(att[..., 0].ravel(), att[..., 1].ravel()).reshape(k, self.n, 3, 3)
+        sensor = np.stack([d.rate_sensor_rps(tt) for tt in t])  # (k, 3)
+        w1 = np.stack([d.w1_rps(tt) for tt in t])[:, None, :] if self.kinematic_w1 else 0.0
+        e = self._eso_w1_hat[:k] - (w1 - np.einsum("knij,kj->kni", gx, sensor))
+        return {"w1_rps": float(np.sqrt(np.mean(e * e)))}
 
     def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
         """Links of G2 made and lost (weight crossing LINK_THRESHOLD), potential field on/off."""
@@ -297,8 +314,7 @@ class Mission:
         else:
             s.update(min_separation_m=None, min_separation_pair=None, min_separation_t=None,
                      pair_min_separation_m={}, collisions=[])
-        s["eso_rms_error"] = ({"w1_rps": float(np.sqrt(self._eso_sq[:3].sum() / (3 * self._eso_count)))}
-                              if self._eso_count else None)
+        s["eso_rms_error"] = self._eso_rms_error()
         return s
 
     def _final_metrics(self) -> dict:
