@@ -26,6 +26,7 @@ from aircraft import attitude as att
 from aircraft import eso as eso_mod
 from aircraft import speed as spd
 from aircraft.control_model_kernel import throttle_for_thrust_kernel
+from aircraft.files import atomic_write_bytes
 from aircraft.state import ATTITUDE, RATES, S, check_dt, check_fleet_state
 from aircraft.units import DEG_TO_RAD, G0_MPS2
 
@@ -864,23 +865,6 @@ def summarize(rec) -> dict:
     }
 
 
-def _atomic_write_bytes(path, data: bytes) -> None:
-    import os
-    import tempfile
-
-    path = str(path)
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_outputs(rec, out_dir) -> dict:
     """Write inner_loop.csv, summary.json and the Figure 1/2 PNGs atomically; return the summary."""
     import io
@@ -897,15 +881,15 @@ def write_outputs(rec, out_dir) -> dict:
     buf.write(",".join(CSV_COLUMNS) + "\n")
     if cols.size:
         np.savetxt(buf, cols, delimiter=",", fmt="%.10g")
-    _atomic_write_bytes(out / "inner_loop.csv", buf.getvalue().encode())
+    atomic_write_bytes(out / "inner_loop.csv", buf.getvalue().encode())
     summary = summarize(rec)
-    _atomic_write_bytes(out / "summary.json", (json.dumps(summary, indent=2, allow_nan=True) + "\n").encode())
+    atomic_write_bytes(out / "summary.json", (json.dumps(summary, indent=2, allow_nan=True) + "\n").encode())
     for name, fig in (("fig1_eso_observation_error.png", plots.figure1_observation_error(rec)),
                       ("fig2_disturbance_estimates.png", plots.figure2_disturbances(rec))):
         b = io.BytesIO()
         fig.savefig(b, format="png", dpi=110)
         plots.close(fig)
-        _atomic_write_bytes(out / name, b.getvalue())
+        atomic_write_bytes(out / name, b.getvalue())
     return summary
 
 

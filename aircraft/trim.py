@@ -13,14 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from aircraft.fdm import FDMError, make_fdm
+from aircraft.files import atomic_write
 from aircraft.linearize import (MODE_NAMES, ModeIdentificationError, fg_linearization,
                                 jacobians, mode_eigenvalues, modes_of)
 from aircraft.state import C, S
@@ -214,34 +213,19 @@ def format_table(res: dict) -> str:
     return "\n".join(lines)
 
 
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` then rename onto ``path`` (no half-written files)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def _write_json(path: Path, obj) -> None:
     def write(tmp):
         with open(tmp, "w", encoding="utf-8") as fh:
             json.dump(obj, fh, indent=2, sort_keys=False)
             fh.write("\n")
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def _save_fig(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     # Fixed metadata: identical inputs give byte-identical PNGs.
-    _atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110,
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110,
                                                 metadata={"Software": None}))
     plt.close(fig)
 

@@ -24,7 +24,7 @@ import numpy as np
 from aircraft.geodesy import LocalFrame
 from aircraft.state import N_STATE, S
 from aircraft.units import DEG_TO_RAD, RAD_TO_DEG
-from assembly.recorder import atomic_write_text
+from aircraft.files import atomic_write_text
 
 MAX_RATE_HZ = 10.0  # Tacview interpolates between frames; 10 Hz keeps files small
 MODEL_NAME = "A-4"  # Tacview's 3-D model name for the JSBSim A4 (Tacview "Name" property)

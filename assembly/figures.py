@@ -22,7 +22,7 @@ from scipy.special import expit
 
 from aircraft.state import N_STATE, S
 from aircraft.units import RAD_TO_DEG
-from assembly.recorder import atomic_write_bytes
+from aircraft.files import atomic_write_bytes
 
 DPI = 110
 HIGHLIGHT_PAIR = (2, 3)  # Section 4: the close encounter of aircraft 2 and 3

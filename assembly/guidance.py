@@ -328,7 +328,7 @@ class FleetGuidance:
             ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m,
             X[:, S.h], V, self.sc.dubins.max_climb_angle_rad, ALTITUDE_HOLD_TIME_CONSTANT_S,
             fc_bank, fc_head, fc_gam, V_arr, V_acc, tc, th0, F)
-        V_c, phi_c, gam_c, psi_c, psi_dir = law[0], law[1], law[2], law[3], law[4]
+        V_c, gam_c, psi_dir = law[0], law[2], law[4]
         if any_active:  # Section 3.2: the repulsion acts in every phase after STANDBY
             V_b, psi_b, gam_b = apply_potential_field(V_c, psi_dir, gam_c, Fm, self.right_of_way_gain)
         else:

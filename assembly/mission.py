@@ -36,7 +36,7 @@ from assembly.ground_station import GroundStation
 from assembly.guidance import FleetGuidance
 from assembly.phases import Phase
 from assembly.recorder import Recorder
-from assembly.scenario import Scenario, ScenarioError, build_dataclass
+from assembly.scenario import Scenario, build_dataclass
 
 ESO_TRANSIENT_S = 20.0  # choice: ESO errors are summarised after this start-up transient
 FINAL_WINDOW_S = 10.0  # choice: "final" formation figures are averaged over the last 10 s

@@ -19,13 +19,12 @@ import io
 import itertools
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from aircraft.files import atomic_write_bytes
 from aircraft.units import RAD_TO_DEG
 from assembly.allocation import AllocationResult, PathTable, allocate_optimal, allocate_paper
 from assembly.dubins import closest_approach, path_crossings, planning_radius_m
@@ -108,18 +107,6 @@ def _describe(res: AllocationResult, fixed: dict) -> dict:
 
 
 # ------------------------------------------------------------------------------ output
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _allocation_csv(res: AllocationResult, pos, pts) -> str:
     lines = ["aircraft,point,word,length_m,arrival_s_at_150,start_x_m,start_y_m,start_h_m,point_x_m,point_y_m,point_h_m"]
     for i, p in enumerate(res.paths):
@@ -189,9 +176,9 @@ def write_outputs(planned: dict, out_dir: Path, sc) -> list[Path]:
                             (f"paths_{name}.csv", _paths_csv(res).encode()),
                             (f"plan_{name}.png", _figure_png(res, pos, yaw, pts, f"Allocation: {res.method}",
                                                              dict(sc.allocation.fixed)))):
-            _atomic_write_bytes(out_dir / fname, data)
+            atomic_write_bytes(out_dir / fname, data)
             written.append(out_dir / fname)
-    _atomic_write_bytes(out_dir / "plan.json", (json.dumps(planned["doc"], indent=2, sort_keys=True) + "\n").encode())
+    atomic_write_bytes(out_dir / "plan.json", (json.dumps(planned["doc"], indent=2, sort_keys=True) + "\n").encode())
     written.append(out_dir / "plan.json")
     return written
 

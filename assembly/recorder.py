@@ -29,13 +29,12 @@ import enum
 import io
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Iterable, Mapping
 
 import numpy as np
 
+from aircraft.files import atomic_write_text
 from aircraft.state import CONTROL_NAMES, N_CONTROL, N_STATE, S
 
 # Choice: one fixed float format for every CSV column and for summary.json.
@@ -277,47 +276,7 @@ class Recorder:
 
 
 # ---------------------------------------------------------------------------- files
-def atomic_write_text(path, chunks: Iterable[str]) -> Path:
-    """Write ``chunks`` (strings) to ``path`` atomically.
-
-    The text goes to a temporary file in the same directory, which replaces ``path`` only
-    once everything was written; if anything raises, the temporary file is removed and
-    ``path`` is left as it was (absent or the previous version).
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            for chunk in chunks:
-                fh.write(chunk)
-        os.replace(tmp, path)
-    except BaseException:
-        # BaseException: a Ctrl-C mid-write must not leave the temporary file behind.
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
-
-
-def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (see :func:`atomic_write_text`)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
-
-
+# (files are written atomically through aircraft.files)
 def summary_text(summary: Mapping) -> str:
     """``summary`` as JSON text: sorted keys, 2-space indent, floats via ``FLOAT_FORMAT``.
 

@@ -59,7 +59,7 @@ def bench(n: int, reps: int = 200) -> dict:
 
 def bench_whole(n: int, reps: int = 200) -> dict:
     """The mission's whole guidance step: topology + APF + FleetGuidance.step + topology events."""
-    from assembly.mission import Mission, MissionOptions
+    from assembly.mission import Mission
     sc, start = fleet_scenario(n)
     m = Mission.__new__(Mission)  # only the state _topology_events needs
     m._links = np.zeros((n, n), bool)

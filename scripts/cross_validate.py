@@ -10,13 +10,12 @@ Usage: ``python scripts/cross_validate.py [--csv PATH]``; exit status 1 if a tar
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import pandas as pd
 
+from aircraft.files import atomic_write
 from aircraft.linearize import MODE_NAMES
 from aircraft.trim import (TARGET_ALPHA_RAD, TARGET_ELEVATOR_RAD, TARGET_THROTTLE, TARGET_WN_REL,
                            compare_backends)
@@ -28,15 +27,7 @@ CSV_FLOAT_FORMAT = "%.6g"  # fixed format: identical inputs give a byte-identica
 
 def write_csv(df: pd.DataFrame, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        df.to_csv(tmp, index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n"))
 
 
 def markdown(df: pd.DataFrame) -> str:

@@ -29,12 +29,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
+from aircraft.files import atomic_write_text
 from aircraft.units import (DEG_TO_RAD, FT2_TO_M2, FT_TO_M, LBF_TO_N, M_TO_FT,
                             SLUG_TO_KG, SLUGFT2_TO_KGM2)
 
@@ -280,7 +280,6 @@ def build(xml_path: Path) -> tuple[str, dict]:
     T = engine_map()
     t63 = spool_t63()
 
-    d = {name: Dm[i, j] for i, name in enumerate(names_c) for j, _ in enumerate(names_x)}
     aero = {
         "alpha_table_rad": list(ALPHA_BREAKPOINTS_RAD),
         "CL_alpha_table": cl_tab, "CD0_alpha_table": cd0_tab,
@@ -330,7 +329,7 @@ def build(xml_path: Path) -> tuple[str, dict]:
         f"# Spool t63 of throttle steps +-0.05, +-0.1, +-0.2 (s): {', '.join(f'{t:.3f}' for t in t63)}.",
         "# Force coefficients in wind axes, moment coefficients about the aero reference point.",
         "",
-        f'name = "a4"',
+        'name = "a4"',
         "",
         "[mass]",
         *(f"{k} = {_fmt(v)}" for k, v in mass.items()),
@@ -360,18 +359,6 @@ def build(xml_path: Path) -> tuple[str, dict]:
     return "\n".join(lines), report
 
 
-def atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path,
@@ -386,7 +373,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"extract_a4_data: error: {exc}", file=sys.stderr)
         return 2
-    atomic_write(args.out, text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out, text)
     print(f"wrote {args.out}")
     print("Mach at trims:", np.round(rep["mach"], 4), " spool t63 (s):", np.round(rep["t63"], 3))
     for t, V in zip(rep["trims"], TRIM_SPEEDS_MPS):

@@ -105,7 +105,7 @@ def test_mission_outputs_identical_to_reference(sc, tmp_path, monkeypatch):
     opt = MissionOptions(fdm="analytic", duration_s=200.0, seed=1, plots=False)
     Mission(sc, opt).run(tmp_path / "fast")
     # the references take no check= argument: drop it
-    ref_adj, ref_step = topology.adjacency_reference, None
+    ref_adj = topology.adjacency_reference
     monkeypatch.setattr(topology, "adjacency_reference",
                         lambda *a, **kw: ref_adj(*a, **_strip(kw)))
     m = ReferenceMission(sc, opt)

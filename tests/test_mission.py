@@ -12,10 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from aircraft.fdm import FDMError, make_fdm
-from aircraft.state import S
+from aircraft.fdm import make_fdm
 from assembly.mission import Mission, MissionOptions
-from assembly.phases import Phase
 from assembly.recorder import TRAJECTORY_COLUMNS
 from assembly.run import main
 from assembly.scenario import load_scenario

@@ -13,9 +13,10 @@ import pandas as pd
 import pytest
 
 import assembly.recorder as recorder_mod
+from aircraft.files import atomic_write_text
 from aircraft.state import S
 from assembly.recorder import (
-    EVENT_COLUMNS, TOPOLOGY_COLUMNS, TRAJECTORY_COLUMNS, Recorder, atomic_write_text, collisions,
+    EVENT_COLUMNS, TOPOLOGY_COLUMNS, TRAJECTORY_COLUMNS, Recorder, collisions,
     min_separation, pair_min_separation, summary_text,
 )
 

@@ -24,7 +24,6 @@ def _fly(V_cmd_of_t, T=60.0, drag_scale=1.0, use_dob=False):
     V = np.array([150.0])
     vref = np.array([[150.0, 0.0]])
     F_T = np.array([_drag(150.0)])
-    thrust = F_T.copy()
     chi = np.zeros(n)
     Vh, dh = V.copy(), np.zeros(n)
     out = []

@@ -83,7 +83,7 @@ def test_consensus_converges_at_the_algebraic_connectivity_rate():
     x0 = rng.normal(size=n)
     e0 = np.linalg.norm(x0 - x0.mean())
     ts = np.linspace(0, 30, 61)
-    errs = np.array([np.linalg.norm((xt := expm(-L * t) @ x0) - x0.mean()) for t in ts])
+    errs = np.array([np.linalg.norm(expm(-L * t) @ x0 - x0.mean()) for t in ts])
     assert np.all(errs <= np.exp(-lam2 * ts) * e0 * (1 + 1e-9) + 1e-12)  # bound
     x_end = expm(-L * ts[-1]) @ x0
     assert np.allclose(x_end.mean(), x0.mean())  # the average is conserved (symmetric L)
