@@ -72,7 +72,7 @@ def _inner_loop_setup(fleet: JSBSimFleet, u: np.ndarray):
 
 
 def inner_loop_driven(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) -> None:
-    """The full inner loop at 40 Hz driving the fleet, exactly as ``assembly.mission`` does.
+    """The full inner loop at 40 Hz driving the fleet, disturbances injected with numpy.
 
     Every control step: read the state, hold the Section-4 w1 as the equivalent body moment
     over the interval (numpy ``disturbance.equivalent_moment_nm``), add the rate-sensor
@@ -97,7 +97,8 @@ def inner_loop_driven(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) -> None:
 
 def inner_loop_driven_kernel(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) -> None:
     """As :func:`inner_loop_driven`, the disturbance injection by one numba call
-    (:class:`aircraft.disturbance_kernel.DisturbanceInjector`, equal to the numpy to 1e-12)."""
+    (:class:`aircraft.disturbance_kernel.DisturbanceInjector`, equal to the numpy to 1e-12):
+    exactly what ``assembly.mission`` does each control step."""
     ratio, params, dist, loop, cmd = _inner_loop_setup(fleet, u)
     inj = DisturbanceInjector(dist, params.inertia_kgm2, fleet.n)
     done = 0
@@ -114,8 +115,8 @@ def inner_loop_driven_kernel(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) ->
 MEASUREMENTS: dict[str, Measurement] = {
     "bare run()": bare_run,
     "JSBSimFleet.step + state()": fleet_step_state,
-    "inner loop 40 Hz (as the mission)": inner_loop_driven,
-    "inner loop 40 Hz, disturbance kernel": inner_loop_driven_kernel,
+    "inner loop 40 Hz, numpy disturbances": inner_loop_driven,
+    "inner loop 40 Hz (as the mission)": inner_loop_driven_kernel,
 }
 BASELINE = "bare run()"
 

@@ -4,7 +4,8 @@
 
 Runs the paper scenario on JSBSim and on the analytic model, and the static-topology
 ablation on both, each into a temporary folder; copies the JSBSim run's figures and every
-run's summary.json into ``--out``, and prints the README's Markdown tables.
+run's summary.json into ``--out``, and prints the README's Markdown table. Also flies the
+inner-loop check on JSBSim and keeps its Figures 1 and 2.
 """
 from __future__ import annotations
 
@@ -78,6 +79,15 @@ def main() -> None:
             keep = {k: v for k, v in s.items() if k != "out_dir"}
             (args.out / f"summary_{name}.json").write_text(json.dumps(keep, indent=1, sort_keys=True) + "\n")
         print(f"{name}: {s['status']} in {s['wall_time_s']:.1f} s", flush=True)
+    # the inner loop alone on JSBSim: the paper's Figures 1 and 2
+    from aircraft.inner_loop import run_inner_loop, write_outputs
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = run_inner_loop("jsbsim")
+        write_outputs(rec, tmp)
+        for png in sorted(Path(tmp).glob("fig*.png")):
+            shutil.copy(png, args.out / f"inner_loop_{png.name}")
+        shutil.copy(Path(tmp) / "summary.json", args.out / "summary_inner_loop_jsbsim.json")
     print()
     print(table(summaries))
 
