@@ -29,8 +29,9 @@ from aircraft.jsbsim_model import (
     aero_function_axes,
     built_model,
     disturbance_property,
+    surface_limits,
 )
-from aircraft.state import N_CONTROL, N_STATE, S, check_dt
+from aircraft.state import N_CONTROL, N_STATE, C, S, check_dt
 from aircraft.units import (DEG_TO_RAD, FT_TO_M, LBF_TO_N, LBFFT_TO_NM, M_TO_FT, RAD_TO_DEG,
                             SLUG_TO_KG, SLUGFT2_TO_KGM2)
 
@@ -205,6 +206,17 @@ def stock_trim(V_mps: float, h_m: float, phi_rad: float = 0.0, psi_rad: float = 
             "rudder_rad": fdm[POS_PROPERTY["rudder"]],
             "alpha_rad": fdm["aero/alpha-rad"], "theta_rad": fdm["attitude/theta-rad"],
             "phi_rad": fdm["attitude/phi-rad"]}
+
+
+# jsbsim.FGLinearization's state and input names, and where they go in ours.
+FG_STATE_NAMES: tuple[str, ...] = ("Vt", "Alpha", "Theta", "Q", "Beta", "Phi", "P", "Psi", "R",
+                                   "Latitude", "Longitude", "Alt")
+_FG_TO_STATE = {"Vt": S.V, "Alpha": S.alpha, "Theta": S.theta, "Q": S.q, "Beta": S.beta,
+                "Phi": S.phi, "P": S.p, "Psi": S.psi, "R": S.r, "Latitude": S.x,
+                "Longitude": S.y, "Alt": S.h}
+FG_INPUT_NAMES: tuple[str, ...] = ("ThtlCmd", "DaCmd", "DeCmd", "DrCmd")
+_FG_TO_CONTROL = {"ThtlCmd": C.throttle, "DaCmd": C.aileron, "DeCmd": C.elevator,
+                  "DrCmd": C.rudder}
 
 
 class JSBSimFleet:
@@ -575,6 +587,43 @@ class JSBSimFleet:
         """The ``jsbsim.FGFDMExec`` of aircraft ``i`` (0-based), e.g. for
         ``jsbsim.FGLinearization``; its units are JSBSim's own (ft, lbf, deg)."""
         return self._fdms[i]
+
+    def fg_linearization(self, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``jsbsim.FGLinearization`` of aircraft ``i`` (0-based) of this trimmed fleet, converted to
+        SI/radian (A (12, 12), B (12, 4)) in ``STATE_NAMES`` / ``CONTROL_NAMES`` order.
+
+        Conversions: Vt and Alt ft → m; latitude/longitude rad → m of the fleet's shared frame
+        (x north, y east); the norm commands DaCmd, DeCmd, DrCmd → radians with the surface
+        travel of the direct channels (the norm path is an ``aerosurface_scale``: +1 → upper
+        limit, −1 → lower limit, so a central difference sees the mean of the two slopes).
+        Call right after ``reset`` (FGLinearization needs the trimmed instance).
+        """
+        lin = jsbsim.FGLinearization(self.exec_instance(i))
+        A_fg, B_fg, _, _ = (np.asarray(m, dtype=float) for m in lin.state_space)
+        names = tuple(lin.x_names)
+        if names != FG_STATE_NAMES:
+            raise ValueError(f"FGLinearization states {names}; expected {FG_STATE_NAMES}")
+        u_names = tuple(lin.u_names)
+        if u_names != FG_INPUT_NAMES:
+            raise ValueError(f"FGLinearization inputs {u_names}; expected {FG_INPUT_NAMES}")
+        lim = surface_limits()  # the limits the direct channels were built with
+        rad_per_norm = {"ThtlCmd": 1.0, "DaCmd": lim.aileron_max_rad,
+                        "DeCmd": 0.5 * (lim.elevator_max_rad - lim.elevator_min_rad),
+                        "DrCmd": lim.rudder_max_rad}
+        unit = {"Vt": FT_TO_M, "Alt": FT_TO_M, "Latitude": self.frame.north_m_per_rad,
+                "Longitude": self.frame.east_m_per_rad}
+        perm = [int(_FG_TO_STATE[nm]) for nm in names]
+        scale = np.array([unit.get(nm, 1.0) for nm in names])
+        # x_SI = T x_fg with T = diag(scale): A_SI = T A T⁻¹, B_SI = T B D⁻¹ (D: rad per norm).
+        A_s = scale[:, None] * A_fg / scale[None, :]
+        B_s = scale[:, None] * B_fg / np.array([rad_per_norm[nm] for nm in u_names])[None, :]
+        A = np.zeros((N_STATE, N_STATE))
+        B = np.zeros((N_STATE, N_CONTROL))
+        A[np.ix_(perm, perm)] = A_s
+        B[perm, :] = 0.0
+        cols = [int(_FG_TO_CONTROL[nm]) for nm in u_names]
+        B[np.ix_(perm, cols)] = B_s
+        return A, B
 
     def derivative_at(self, X: np.ndarray, controls: np.ndarray, n_eval: int = 2) -> np.ndarray:
         """State derivative Ẋ (N, 12) at state ``X`` (N, 12) with ``controls`` (N, 4) held

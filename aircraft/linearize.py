@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aircraft.state import CONTROL_NAMES, N_CONTROL, N_STATE, STATE_NAMES, C, S
+from aircraft.state import CONTROL_NAMES, N_CONTROL, N_STATE, STATE_NAMES
 
 # Central-difference steps, per state (SI, rad) and per input. Choice: small enough that
 # the A4's piecewise-linear tables are not straddled across many breakpoints, large
@@ -46,16 +46,6 @@ MODE_NAMES: tuple[str, ...] = ("short_period", "phugoid", "roll", "dutch_roll", 
 OSCILLATORY_IM_TOL = 1e-6  # |Im λ| (rad/s) above which a pole counts as complex
 
 # FGLinearization state order and units (JSBSIM.md "Trim and linearisation").
-FG_STATE_NAMES: tuple[str, ...] = ("Vt", "Alpha", "Theta", "Q", "Beta", "Phi", "P", "Psi", "R",
-                                   "Latitude", "Longitude", "Alt")
-_FG_TO_STATE = {"Vt": S.V, "Alpha": S.alpha, "Theta": S.theta, "Q": S.q, "Beta": S.beta,
-                "Phi": S.phi, "P": S.p, "Psi": S.psi, "R": S.r, "Latitude": S.x,
-                "Longitude": S.y, "Alt": S.h}
-FG_INPUT_NAMES: tuple[str, ...] = ("ThtlCmd", "DaCmd", "DeCmd", "DrCmd")
-_FG_TO_CONTROL = {"ThtlCmd": C.throttle, "DaCmd": C.aileron, "DeCmd": C.elevator,
-                  "DrCmd": C.rudder}
-
-
 class ModeIdentificationError(ValueError):
     """The eigenvalues do not have the classical pattern (two longitudinal complex pairs;
     one lateral complex pair and two real poles)."""
@@ -227,46 +217,11 @@ def modes_of(A: np.ndarray) -> dict[str, Mode]:
 
 
 def fg_linearization(fleet, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``jsbsim.FGLinearization`` of aircraft ``i`` of a trimmed JSBSimFleet, converted to
-    SI/radian (A (12, 12), B (12, 4)) in ``STATE_NAMES`` / ``CONTROL_NAMES`` order.
-
-    Conversions: Vt and Alt ft → m; latitude/longitude rad → m of the fleet's shared frame
-    (x north, y east); the norm commands DaCmd, DeCmd, DrCmd → radians with the surface
-    travel of the direct channels (the norm path is an ``aerosurface_scale``: +1 → upper
-    limit, −1 → lower limit, so a central difference sees the mean of the two slopes).
-    Call right after ``reset`` (FGLinearization needs the trimmed instance).
-    """
-    import jsbsim
-
-    from aircraft.params import SurfaceLimits
-    from aircraft.units import FT_TO_M
-
-    lin = jsbsim.FGLinearization(fleet.exec_instance(i))
-    A_fg, B_fg, _, _ = (np.asarray(m, dtype=float) for m in lin.state_space)
-    names = tuple(lin.x_names)
-    if names != FG_STATE_NAMES:
-        raise ValueError(f"FGLinearization states {names}; expected {FG_STATE_NAMES}")
-    u_names = tuple(lin.u_names)
-    if u_names != FG_INPUT_NAMES:
-        raise ValueError(f"FGLinearization inputs {u_names}; expected {FG_INPUT_NAMES}")
-    lim = SurfaceLimits()
-    rad_per_norm = {"ThtlCmd": 1.0, "DaCmd": lim.aileron_max_rad,
-                    "DeCmd": 0.5 * (lim.elevator_max_rad - lim.elevator_min_rad),
-                    "DrCmd": lim.rudder_max_rad}
-    unit = {"Vt": FT_TO_M, "Alt": FT_TO_M, "Latitude": fleet.frame.north_m_per_rad,
-            "Longitude": fleet.frame.east_m_per_rad}
-    perm = [int(_FG_TO_STATE[nm]) for nm in names]
-    scale = np.array([unit.get(nm, 1.0) for nm in names])
-    # x_SI = T x_fg with T = diag(scale): A_SI = T A T⁻¹, B_SI = T B D⁻¹ (D: rad per norm).
-    A_s = scale[:, None] * A_fg / scale[None, :]
-    B_s = scale[:, None] * B_fg / np.array([rad_per_norm[nm] for nm in u_names])[None, :]
-    A = np.zeros((N_STATE, N_STATE))
-    B = np.zeros((N_STATE, N_CONTROL))
-    A[np.ix_(perm, perm)] = A_s
-    B[perm, :] = 0.0
-    cols = [int(_FG_TO_CONTROL[nm]) for nm in u_names]
-    B[np.ix_(perm, cols)] = B_s
-    return A, B
+    """``jsbsim.FGLinearization`` of aircraft ``i`` of a trimmed JSBSimFleet, in SI/radians:
+    (A (12, 12), B (12, 4)) in ``STATE_NAMES`` / ``CONTROL_NAMES`` order. The conversion from
+    JSBSim's feet and norm commands lives in :meth:`JSBSimFleet.fg_linearization`, the one
+    module that knows JSBSim's units."""
+    return fleet.fg_linearization(i)
 
 
 __all__ = ["Linearization", "Mode", "ModeIdentificationError", "jacobians", "split_models",
