@@ -24,7 +24,7 @@ import numpy as np
 from aircraft.disturbance import DisturbanceConfig
 from aircraft.disturbance_kernel import DisturbanceInjector
 from aircraft.dynamics import euler_rate_matrix
-from aircraft.fdm import FDMError, make_fdm
+from aircraft.fdm import FDMError, TrimError, make_fdm
 from aircraft.inner_loop import InnerLoop, InnerLoopGains
 from aircraft.params import load_aircraft
 from aircraft.state import ATTITUDE, RATES, S
@@ -176,6 +176,9 @@ class Mission:
                               f"(fleet phase {self.guidance.machine.fleet_phase.name})")
         except KeyboardInterrupt:
             status, reason = "interrupted", f"interrupted by the user at t = {self.fdm.time_s:.2f} s"
+        except TrimError as exc:  # before the first step: nothing flew
+            status, reason = "failed", f"trim failed: {exc}"
+            self.recorder.event(0.0, exc.aircraft or 0, "fault", str(exc))
         except FDMError as exc:
             status, reason = "diverged", str(exc)
             fault = {"diverged_aircraft": exc.aircraft, "diverged_t_s": exc.t_s}

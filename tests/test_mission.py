@@ -201,3 +201,22 @@ def test_cli_bad_scenario_value_names_file_and_key(tmp_path, capsys):
     assert main(["--fdm", "analytic", "--scenario", str(p), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert str(p) in err and "control_hz" in err
+
+
+class _Untrimmable(_Departing):
+    """A fleet whose trim fails (as JSBSim's does outside the envelope)."""
+
+    def reset(self, *args, **kw):
+        from aircraft.fdm import TrimError
+
+        raise TrimError("aircraft 3: no trim at V = 150 m/s, h = 3000 m (forced)", aircraft=3)
+
+
+def test_a_trim_failure_ends_failed_and_names_the_aircraft(tmp_path):
+    sc = load_scenario("paper")
+    s = Mission(sc, MissionOptions(fdm="analytic", duration_s=10.0, seed=1, plots=False),
+                fdm_factory=_Untrimmable).run(tmp_path)
+    assert s["status"] == "failed" and "aircraft 3" in s["reason"]
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
+    ev = pd.read_csv(tmp_path / "events.csv", keep_default_na=False)
+    assert list(ev.event) == ["fault"] and list(ev.aircraft) == [3]
