@@ -1,5 +1,5 @@
 """Inner-loop figures: the paper's Figure 1 (ESO observation errors) and Figure 2
-(disturbances and their ESO estimates), from a record of :func:`aircraft.inner_loop.run_inner_loop`.
+(disturbances and their ESO estimates), from a record of :func:`aircraft.inner_loop_check.run_inner_loop`.
 
 Uses matplotlib's non-interactive Agg backend (no display needed).
 """

@@ -80,7 +80,7 @@ def main() -> None:
             (args.out / f"summary_{name}.json").write_text(json.dumps(keep, indent=1, sort_keys=True) + "\n")
         print(f"{name}: {s['status']} in {s['wall_time_s']:.1f} s", flush=True)
     # the inner loop alone on JSBSim: the paper's Figures 1 and 2
-    from aircraft.inner_loop import run_inner_loop, write_outputs
+    from aircraft.inner_loop_check import run_inner_loop, write_outputs
 
     with tempfile.TemporaryDirectory() as tmp:
         rec = run_inner_loop("jsbsim")

@@ -7,6 +7,7 @@ import pytest
 
 import aircraft.fdm as fdm_mod
 from aircraft import inner_loop as il
+from aircraft import inner_loop_check as check
 from aircraft.disturbance import W1_AMPLITUDE_RPS
 from aircraft.params import load_aircraft
 from aircraft.state import S
@@ -24,7 +25,7 @@ SCALE = 3.0  # ESO bandwidth scale used for the estimate bound (the paper's 1 is
 @pytest.fixture(scope="module")
 def runs():
     g = il.InnerLoopGains(eso_bandwidth_scale=SCALE)
-    return {eso: il.run_inner_loop("analytic", 22.0, use_eso=eso, gains=g, timeline=SHORT_TIMELINE)
+    return {eso: check.run_inner_loop("analytic", 22.0, use_eso=eso, gains=g, timeline=SHORT_TIMELINE)
             for eso in (True, False)}
 
 
@@ -46,7 +47,7 @@ def test_eso_estimate_follows_w1_after_transient(runs):
 
 
 def test_eso_backstepping_tracks_better_than_plain(runs):
-    s_eso, s_plain = il.summarize(runs[True]), il.summarize(runs[False])
+    s_eso, s_plain = check.summarize(runs[True]), check.summarize(runs[False])
     a = s_eso["rms_tracking_error_vs_filtered_reference"]
     b = s_plain["rms_tracking_error_vs_filtered_reference"]
     # measured: phi 0.0128 vs 0.0169 rad, theta 0.0018 vs 0.0122 rad, V 0.12 vs 1.00 m/s
@@ -148,7 +149,7 @@ def test_bad_input_names_the_value():
 def test_cli_bad_args_exit_2(argv, tmp_path, capsys):
     argv = [str(tmp_path / "o") if a == "OUT" else a for a in argv]
     with pytest.raises(SystemExit) as exc:
-        rc = il.main(argv)
+        rc = check.main(argv)
         raise SystemExit(rc)
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
@@ -171,11 +172,11 @@ def test_fdm_error_mid_run_keeps_record(tmp_path, monkeypatch):
         return f
 
     monkeypatch.setattr(fdm_mod, "make_fdm", failing)
-    rec = il.run_inner_loop("analytic", 5.0)
-    summary = il.write_outputs(rec, tmp_path)
+    rec = check.run_inner_loop("analytic", 5.0)
+    summary = check.write_outputs(rec, tmp_path)
     assert summary["status"].startswith("FDMError") and "injected failure" in summary["status"]
     rows = (tmp_path / "inner_loop.csv").read_text().strip().splitlines()
-    assert rows[0].split(",") == list(il.CSV_COLUMNS)
+    assert rows[0].split(",") == list(check.CSV_COLUMNS)
     assert len(rows) - 1 == 30  # 60 FDM ticks at 120 Hz = 30 control steps at 60 Hz
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == summary["status"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [
@@ -186,7 +187,7 @@ def test_fdm_error_mid_run_keeps_record(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_full_sequence_cli(tmp_path):
     for flag, d in (([], "eso"), (["--no-eso"], "plain")):
-        assert il.main(["--fdm", "analytic", "--out", str(tmp_path / d), "--eso-bandwidth-scale", "3"] + flag) == 0
+        assert check.main(["--fdm", "analytic", "--out", str(tmp_path / d), "--eso-bandwidth-scale", "3"] + flag) == 0
     a = json.loads((tmp_path / "eso" / "summary.json").read_text())
     b = json.loads((tmp_path / "plain" / "summary.json").read_text())
     ra, rb = a["rms_tracking_error_vs_filtered_reference"], b["rms_tracking_error_vs_filtered_reference"]

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from aircraft import inner_loop as il
+from aircraft import inner_loop_check as check
 from aircraft.params import load_aircraft
 from aircraft.state import S
 
@@ -39,12 +40,12 @@ def runs():
     out = {}
     for key, eso, scale in (("eso", True, SCALE), ("eso_paper", True, 1.0), ("plain", False, SCALE)):
         g = il.InnerLoopGains(eso_bandwidth_scale=scale)
-        out[key] = il.run_inner_loop("jsbsim", SHORT_S, use_eso=eso, gains=g, timeline=SHORT_TIMELINE)
+        out[key] = check.run_inner_loop("jsbsim", SHORT_S, use_eso=eso, gains=g, timeline=SHORT_TIMELINE)
     return out
 
 
 def _ref_rms(rec):
-    return il.summarize(rec)["rms_tracking_error_vs_filtered_reference"]
+    return check.summarize(rec)["rms_tracking_error_vs_filtered_reference"]
 
 
 def test_runs_complete_on_jsbsim_with_the_moment_injection(runs):
@@ -115,7 +116,7 @@ def test_surfaces_and_throttle_within_limits(runs):
 def test_full_cli_run_on_jsbsim(tmp_path):
     dirs = {"eso": [], "plain": ["--no-eso"], "eso_x3": ["--eso-bandwidth-scale", "3"]}
     for d, extra in dirs.items():
-        assert il.main(["--fdm", "jsbsim", "--out", str(tmp_path / d)] + extra) == 0
+        assert check.main(["--fdm", "jsbsim", "--out", str(tmp_path / d)] + extra) == 0
     out = tmp_path / "eso"
     assert sorted(p.name for p in out.iterdir()) == [
         "fig1_eso_observation_error.png", "fig2_disturbance_estimates.png", "inner_loop.csv", "summary.json"]
