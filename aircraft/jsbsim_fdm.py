@@ -545,15 +545,7 @@ class JSBSimFleet:
         self._trimmed = False
         lat, lon, _ = self.frame.to_geodetic(X[:, S.x], X[:, S.y], X[:, S.h])
         for i, fdm in enumerate(self._fdms):
-            ic = {"ic/vt-fps": X[i, S.V] * M_TO_FT, "ic/alpha-rad": X[i, S.alpha],
-                  "ic/beta-rad": X[i, S.beta], "ic/p-rad_sec": X[i, S.p],
-                  "ic/q-rad_sec": X[i, S.q], "ic/r-rad_sec": X[i, S.r],
-                  "ic/phi-rad": X[i, S.phi], "ic/theta-rad": X[i, S.theta],
-                  "ic/psi-true-rad": X[i, S.psi], "ic/lat-geod-rad": lat[i],
-                  "ic/long-gc-rad": lon[i], "ic/h-sl-ft": X[i, S.h] * M_TO_FT,
-                  "gear/gear-cmd-norm": 0.0}
-            for name, v in ic.items():
-                fdm[name] = float(v)
+            self._place(fdm, X[i], lat[i], lon[i])
             for setter, u in zip(self._set_cmd[i][1:], Us[i]):
                 setter(float(u))
             fdm.run_ic()
@@ -587,6 +579,17 @@ class JSBSimFleet:
         """The ``jsbsim.FGFDMExec`` of aircraft ``i`` (0-based), e.g. for
         ``jsbsim.FGLinearization``; its units are JSBSim's own (ft, lbf, deg)."""
         return self._fdms[i]
+
+    @staticmethod
+    def _place(fdm, x: np.ndarray, lat_rad: float, lon_rad: float) -> None:
+        """Write one aircraft's state x (12,) (SI, shared frame) as JSBSim initial conditions."""
+        ic = {"ic/vt-fps": x[S.V] * M_TO_FT, "ic/alpha-rad": x[S.alpha], "ic/beta-rad": x[S.beta],
+              "ic/p-rad_sec": x[S.p], "ic/q-rad_sec": x[S.q], "ic/r-rad_sec": x[S.r],
+              "ic/phi-rad": x[S.phi], "ic/theta-rad": x[S.theta], "ic/psi-true-rad": x[S.psi],
+              "ic/lat-geod-rad": lat_rad, "ic/long-gc-rad": lon_rad, "ic/h-sl-ft": x[S.h] * M_TO_FT,
+              "gear/gear-cmd-norm": 0.0}
+        for name, v in ic.items():
+            fdm[name] = float(v)
 
     def fg_linearization(self, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """``jsbsim.FGLinearization`` of aircraft ``i`` (0-based) of this trimmed fleet, converted to
@@ -651,15 +654,7 @@ class JSBSimFleet:
         lat, lon, _ = self.frame.to_geodetic(X[:, S.x], X[:, S.y], X[:, S.h])
         raw = np.empty((self.n, len(_DERIV_PROPS)))
         for i, fdm in enumerate(self._fdms):
-            ic = {"ic/vt-fps": X[i, S.V] * M_TO_FT, "ic/alpha-rad": X[i, S.alpha],
-                  "ic/beta-rad": X[i, S.beta], "ic/p-rad_sec": X[i, S.p],
-                  "ic/q-rad_sec": X[i, S.q], "ic/r-rad_sec": X[i, S.r],
-                  "ic/phi-rad": X[i, S.phi], "ic/theta-rad": X[i, S.theta],
-                  "ic/psi-true-rad": X[i, S.psi], "ic/lat-geod-rad": lat[i],
-                  "ic/long-gc-rad": lon[i], "ic/h-sl-ft": X[i, S.h] * M_TO_FT,
-                  "gear/gear-cmd-norm": 0.0}
-            for name, v in ic.items():
-                fdm[name] = float(v)
+            self._place(fdm, X[i], lat[i], lon[i])
             for name in _NORM_CMD_PROPS:
                 fdm[name] = 0.0
             self._set_cmd[i][0](float(np.clip(U[i, 0], 0.0, 1.0)))
