@@ -99,7 +99,7 @@ def summary_screen(summary: dict) -> str:
                              ("final_speed_spread_mps", "speed spread", "m/s"),
                              ("final_attitude_spread_rad", "attitude spread", "rad")):
         if summary.get(key) is not None:
-            lines.append(f"{label:<18}{summary[key]:.3f} {unit}")
+            lines.append(f"{label:<18}{summary[key]:.3g} {unit}")
     lines.append(f"outputs           {summary.get('out_dir', '')}")
     return "\n".join(lines)
 
