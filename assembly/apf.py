@@ -106,12 +106,28 @@ def repulsive_force(positions_m: np.ndarray, mask: np.ndarray, params: ApfParams
     Returns
     -------
     (N, 3) array F, ``F[i] = sum_j mask[i, j] f_ij``, f_ij pointing from j to i.
+
+    The fast path of :func:`repulsive_force_reference`, bit for bit: numba kernels do the
+    masks and the +-*/; exp (on an (N, N) array laid out as the reference's) and the final
+    einsum stay numpy calls, because numpy's SIMD exp and einsum's fused multiply-adds
+    differ in the last bit from a scalar loop.
     """
     p = np.asarray(positions_m, dtype=float)
     z = pairwise_distances(p) if distances_m is None else np.asarray(distances_m, dtype=float)
-    if not _any_in_range(z, np.asarray(mask, dtype=float), float(params.z_max_m)):
+    m = np.asarray(mask)
+    if not _any_in_range(z, m, float(params.z_max_m)):
         return np.zeros_like(p)  # nobody within z_max of a known neighbour: the usual case
-    return repulsive_force_reference(p, mask, params, z, max_force_mps)
+    z = np.ascontiguousarray(z)
+    arg = _apf_argument_kernel(z, m, float(params.z_min_m), float(params.z_max_m), float(params.c_m))
+    mag, unit = _apf_pair_kernel(np.ascontiguousarray(p), z, m, np.exp(arg), _g_scale(params),
+                                 float(_g(params.z_max_m, params)), float(params.z_min_m), float(params.z_max_m),
+                                 float(max_force_mps))
+    return np.einsum("ij,ijk->ik", mag, unit)
+
+
+def _g_scale(p: ApfParams) -> float:
+    """(b / c) exp(-z_min / c): the constant factor of :func:`_g`, evaluated as ``_g`` does."""
+    return float((p.b / p.c_m) * np.exp(-p.z_min_m / p.c_m))
 
 
 @numba.njit(cache=True)
@@ -120,9 +136,54 @@ def _any_in_range(z, mask, z_max):
     n = z.shape[0]
     for i in range(n):
         for j in range(n):
-            if i != j and mask[i, j] != 0.0 and z[i, j] <= z_max:
+            if i != j and mask[i, j] != 0 and z[i, j] <= z_max:
                 return True
     return False
+
+
+@numba.njit(cache=True)
+def _apf_argument_kernel(z, mask, z_min, z_max, c):
+    """(z' - z_min) / c, z' = z on the active pairs inside (z_min, z_max], z_max elsewhere.
+
+    The argument of exp in :func:`_g` exactly as :func:`force_magnitude` builds it from
+    ``where(active, z, z_max)`` in :func:`repulsive_force_reference`.
+    """
+    n = z.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            zz = z[i, j] if (i != j and mask[i, j] != 0 and z[i, j] <= z_max) else z_max
+            zi = zz if (zz > z_min and zz <= z_max) else z_max
+            out[i, j] = (zi - z_min) / c
+    return out
+
+
+@numba.njit(cache=True)
+def _apf_pair_kernel(p, z, mask, ez, scale, g_max, z_min, z_max, max_force):
+    """Per-pair magnitude (N, N) and unit vector (N, N, 3) of :func:`repulsive_force_reference`."""
+    n = z.shape[0]
+    mag = np.zeros((n, n))
+    unit = np.empty((n, n, 3))
+    for i in range(n):
+        for j in range(n):
+            zij = z[i, j]
+            active = i != j and mask[i, j] != 0 and zij <= z_max
+            if active:
+                if zij <= z_min:
+                    f = np.inf
+                else:
+                    e = ez[i, j]
+                    d = e - 1.0
+                    f = scale * e / (d * d) - g_max
+                mag[i, j] = f if (f != f or f <= max_force) else max_force  # np.minimum
+            zs = zij if zij > 0.0 else 1.0
+            for k in range(3):
+                unit[i, j, k] = (p[i, k] - p[j, k]) / zs
+            if active and zij <= 0.0:  # coincident: push along +x for the lower index
+                unit[i, j, 0] = -1.0 if i < j else 1.0
+                unit[i, j, 1] = 0.0
+                unit[i, j, 2] = 0.0
+    return mag, unit
 
 
 def repulsive_force_reference(positions_m: np.ndarray, mask: np.ndarray, params: ApfParams,

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from aircraft.state import S, check_fleet_state
+from assembly.scalar_math import clip as _clip, wrap as _wrap
 
 # --- interpretation choices (listed in the report / README "Interpretation") -------------
 TRACK_ERROR_UNIT_M = 100.0  # choice: Delta_d of Section 3.5 is measured in units of 100 m, so
@@ -179,21 +180,6 @@ def coordinated_arrival_speed_reference(remaining_m: np.ndarray, en_route: np.nd
         return np.full(L.shape, v_plan), 0.0
     V = np.where(en, np.clip(L / T, V_min, V_max), v_plan)
     return V, T
-
-
-@numba.njit(cache=True, inline="always")
-def _clip(x, lo, hi):
-    """np.clip's scalar rule: NaN passes, else min(max(x, lo), hi) with numpy's comparisons."""
-    if x != x:
-        return x
-    m = x if x > lo else lo
-    return m if m < hi else hi
-
-
-@numba.njit(cache=True, inline="always")
-def _wrap(a):
-    """wrap_pi for one float."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 @numba.njit(cache=True)
@@ -405,7 +391,22 @@ def track_frame(track_a, track_b) -> TrackFrame:
 def to_track(P: np.ndarray, frame: TrackFrame) -> np.ndarray:
     """Positions (N, 3) [x north, y east, h up] -> (N, 3) [along, right, up] relative to A."""
     r = np.asarray(P, dtype=float) - frame.origin_m
-    return np.stack([r[:, :2] @ frame.e_x, r[:, :2] @ frame.e_y, r[:, 2]], axis=1)
+    r2 = r[:, :2]
+    # the two products stay numpy's (BLAS gemv, which may fuse multiply-adds); the kernel only
+    # assembles the columns, as np.stack([...], axis=1) did
+    return _columns3(r2 @ frame.e_x, r2 @ frame.e_y, r)
+
+
+@numba.njit(cache=True)
+def _columns3(a, b, r):
+    """(N, 3) [a, b, r[:, 2]]."""
+    n = a.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        out[i, 0] = a[i]
+        out[i, 1] = b[i]
+        out[i, 2] = r[i, 2]
+    return out
 
 
 def from_track(Q: np.ndarray, frame: TrackFrame) -> np.ndarray:
@@ -533,6 +534,32 @@ def compressed_offsets(loose: np.ndarray, tight: np.ndarray, t_since_start_s: fl
     -------
     (N, 3) m
     """
+    if not duration_s > 0:
+        raise ValueError(f"compression duration_s = {duration_s!r}; expected > 0 s")
+    loose = np.asarray(loose, dtype=float)
+    tight = np.asarray(tight, dtype=float)
+    if loose.ndim != 2 or loose.shape != tight.shape:
+        return compressed_offsets_reference(loose, tight, t_since_start_s, duration_s)
+    return _compress_kernel(loose, tight, float(t_since_start_s) / float(duration_s))
+
+
+@numba.njit(cache=True)
+def _compress_kernel(loose, tight, s):
+    """:func:`compressed_offsets_reference`'s arithmetic: w = smoothstep(s), (1 - w) loose + w tight."""
+    s = _clip(s, 0.0, 1.0)
+    w = s * s * (3.0 - 2.0 * s)
+    if w >= 1.0:
+        return tight.copy()
+    out = np.empty(loose.shape)
+    for i in range(loose.shape[0]):
+        for k in range(loose.shape[1]):
+            out[i, k] = (1.0 - w) * loose[i, k] + w * tight[i, k]
+    return out
+
+
+def compressed_offsets_reference(loose: np.ndarray, tight: np.ndarray, t_since_start_s: float,
+                                 duration_s: float) -> np.ndarray:
+    """numpy implementation of :func:`compressed_offsets` (its reference)."""
     if not duration_s > 0:
         raise ValueError(f"compression duration_s = {duration_s!r}; expected > 0 s")
     w = float(smoothstep(float(t_since_start_s) / float(duration_s)))

@@ -37,7 +37,8 @@ from aircraft.state import S, check_fleet_state
 from assembly import consensus
 from assembly import path_following as pf
 from assembly.apf import blend_velocity
-from assembly.phases import Phase, PhaseMachine
+from assembly.phases import Phase, PhaseMachine, phase_range
+from assembly.scalar_math import clip as _clip, wrap as _wrap
 
 RIGHT_OF_WAY_GAIN = 2.0  # choice ("rule of the air"): the horizontal repulsion F_xy is
 #   turned towards starboard by adding RIGHT_OF_WAY_GAIN * F_xy rotated by -90 deg of heading
@@ -88,10 +89,80 @@ def apply_potential_field(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_W
     repulsion much larger than V (the field grows without bound towards z_min) commands a
     near-reversal of heading whose turn direction flips with round-off.
 
+    The fast path of :func:`apply_potential_field_reference`, bit for bit: one numba kernel
+    does the arithmetic (sin, cos, hypot, sqrt give numpy's bits there), the two arctan2
+    stay numpy calls on arrays laid out as the reference's.
+
     Returns
     -------
     V (N,) m/s (not clipped), psi (N,) rad, gamma (N,) rad
     """
+    F = np.ascontiguousarray(F, dtype=float)
+    V = np.ascontiguousarray(V_cmd, dtype=float)
+    psi = np.ascontiguousarray(psi_dir, dtype=float)
+    gam = np.ascontiguousarray(gamma_cmd, dtype=float)
+    w, hxy, speed, active, any_active = _blend_kernel(V, psi, gam, F, float(gain), MAX_AVOIDANCE_FRACTION)
+    if not any_active:
+        return V.copy(), consensus.wrap_pi(psi), gam.copy()
+    out = _blend_select_kernel(V, psi, gam, speed, np.arctan2(w[:, 1], w[:, 0]), np.arctan2(w[:, 2], hxy), active)
+    return out[0], out[1], out[2]
+
+
+@numba.njit(cache=True)
+def _blend_kernel(V, psi_dir, gam, F, gain, frac):
+    """The +-*/, sin, cos, hypot, sqrt of :func:`apply_potential_field_reference`.
+
+    Returns w = v + F_a (N, 3), hypot(w_x, w_y) (N,), |w| (N,), active (N,) and any(active).
+    """
+    n = V.shape[0]
+    w = np.empty((n, 3))
+    hxy = np.empty(n)
+    speed = np.empty(n)
+    active = np.zeros(n, dtype=np.bool_)
+    any_active = False
+    for i in range(n):
+        f0, f1, f2 = F[i, 0], F[i, 1], F[i, 2]
+        if f0 != 0.0 or f1 != 0.0 or f2 != 0.0:
+            active[i] = True
+            any_active = True
+        # right_of_way_force: gain [F_y, -F_x, 0]
+        t0 = f0 + gain * f1
+        t1 = f1 + gain * (-f0)
+        t2 = f2 + gain * 0.0
+        mag = np.sqrt((t0 * t0 + t1 * t1) + t2 * t2)  # np.linalg.norm(axis=1): sequential sum of 3
+        cap = frac * V[i]
+        if mag > cap:
+            s = cap / (mag if mag > 0.0 else 1.0)
+        else:
+            s = 1.0
+        t0, t1, t2 = t0 * s, t1 * s, t2 * s
+        p = _wrap(psi_dir[i])
+        vc = V[i] * np.cos(gam[i])
+        w0 = vc * np.cos(p) + t0
+        w1 = vc * np.sin(p) + t1
+        w2 = V[i] * np.sin(gam[i]) + t2
+        w[i, 0], w[i, 1], w[i, 2] = w0, w1, w2
+        h = np.hypot(w0, w1)
+        hxy[i] = h
+        speed[i] = np.sqrt(h * h + w2 * w2)
+    return w, hxy, speed, active, any_active
+
+
+@numba.njit(cache=True)
+def _blend_select_kernel(V, psi_dir, gam, speed, head, pitch, active):
+    """np.where(active, blended, input) for V, wrapped psi and gamma: (3, N)."""
+    n = V.shape[0]
+    out = np.empty((3, n))
+    for i in range(n):
+        if active[i]:
+            out[0, i], out[1, i], out[2, i] = speed[i], head[i], pitch[i]
+        else:
+            out[0, i], out[1, i], out[2, i] = V[i], _wrap(psi_dir[i]), gam[i]
+    return out
+
+
+def apply_potential_field_reference(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_WAY_GAIN):
+    """numpy implementation of :func:`apply_potential_field` (its reference)."""
     F = np.asarray(F, dtype=float)
     active = np.any(F != 0.0, axis=1)
     V = np.array(V_cmd, dtype=float, copy=True)
@@ -107,20 +178,6 @@ def apply_potential_field(V_cmd, psi_dir, gamma_cmd, F, gain: float = RIGHT_OF_W
         psi = np.where(active, b.heading_rad, psi)
         gam = np.where(active, b.pitch_rad, gam)
     return V, psi, gam
-
-
-@numba.njit(cache=True, inline="always")
-def _clip(x, lo, hi):
-    """np.clip's scalar rule: NaN passes, else min(max(x, lo), hi) with numpy's comparisons."""
-    if x != x:
-        return x
-    m = x if x > lo else lo
-    return m if m < hi else hi
-
-
-@numba.njit(cache=True, inline="always")
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 _PA, _HOLD, _ACC, _TIGHT = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING), int(Phase.ACCOMPANYING), int(Phase.TIGHT)
@@ -196,6 +253,19 @@ def _finish_kernel(V_b, psi_b, gam_b, blended, Fm, law, th0, V_min, V_max, max_f
         Vc = _clip(V_b[i], V_min, V_max)
         cmd[i, 0] = V0[i] + _clip(Vc - V0[i], lo, hi) if slew else Vc
     return cmd
+
+
+@numba.njit(cache=True)
+def _distance_kernel(P, points):
+    """|P_i - points_i| (N,), as np.linalg.norm(P - points, axis=1) sums the squares (in order)."""
+    n = P.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        d0 = P[i, 0] - points[i, 0]
+        d1 = P[i, 1] - points[i, 1]
+        d2 = P[i, 2] - points[i, 2]
+        out[i] = np.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    return out
 
 
 class FleetGuidance:
@@ -287,27 +357,29 @@ class FleetGuidance:
         V, psi = X[:, S.V], X[:, S.psi]
         mach = self.machine
         events: list = []
-        T_star, V_h = 0.0, consensus.reference_speed(mach.n_arrived, n, self.V_min, self.V_max)
+        T_star = 0.0
         remaining = self._nan_n
         fc_bank = fc_head = fc_gam = V_arr = V_acc = self._nan_n
         tc = self._zeros4
         have = self.tracks is not None
         if have:
-            fc = pf.follow(self.tracks, X[:, S.x:S.h + 1], psi, V, self.sc.path_following, self._s_prev)
+            P = X[:, S.x:S.h + 1]
+            fc = pf.follow(self.tracks, P, psi, V, self.sc.path_following, self._s_prev)
             self._s_prev = fc.s_m
             remaining = fc.remaining_m
-            dist = np.linalg.norm(X[:, S.x:S.h + 1] - self.points_m, axis=1)
+            dist = _distance_kernel(P, self.points_m)  # np.linalg.norm(P - points, axis=1)
             ph = mach.phase
             q = None
             f = self.sc.formation
-            if ph.min() == Phase.TIGHT and ph.max() == Phase.TIGHT:  # the machine checks completion
-                q = consensus.to_track(X[:, S.x:S.h + 1], self._frame())
+            pmin, pmax = phase_range(ph)
+            if pmin == pmax == Phase.TIGHT:  # the machine checks completion
+                q = consensus.to_track(P, self._frame())
             events += mach.update(t, X, remaining, dist, check=False, track_positions_m=q)
             ph = mach.phase
             n_arr = mach.n_arrived
             V_h = consensus.reference_speed(n_arr, n, self.V_min, self.V_max)
             fc_bank, fc_head, fc_gam = fc.bank_rad, fc.heading_rad, fc.flight_path_rad
-            pmin, pmax = int(ph.min()), int(ph.max())
+            pmin, pmax = phase_range(ph)
             if pmin <= Phase.POINT_ASSEMBLY <= pmax:
                 V_arr, T_star = consensus.coordinated_arrival_speed(remaining, ph == Phase.POINT_ASSEMBLY,
                                                                     self.V_min, self.V_max)
@@ -318,12 +390,13 @@ class FleetGuidance:
             if pmax >= Phase.TIGHT:
                 frame = self._frame()
                 if q is None:
-                    q = consensus.to_track(X[:, S.x:S.h + 1], frame)
+                    q = consensus.to_track(P, frame)
                 tc = consensus.tight_commands(X, A, self.desired_offsets(t), f.track_point_a_m, f.track_point_b_m,
                                               th0, V_h, self.sc.gains, check=False, frame=frame,
                                               track_positions_m=q)
         else:
             ph = mach.phase
+            V_h = consensus.reference_speed(mach.n_arrived, n, self.V_min, self.V_max)
         law, Fm, any_active = _compose_kernel(
             ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m,
             X[:, S.h], V, self.sc.dubins.max_climb_angle_rad, ALTITUDE_HOLD_TIME_CONSTANT_S,
@@ -393,7 +466,7 @@ class FleetGuidance:
             self._s_prev = fc.s_m
             remaining = fc.remaining_m
             dist = np.linalg.norm(X[:, S.x:S.h + 1] - self.points_m, axis=1)
-            events += self.machine.update(t, X, remaining, dist)
+            events += self.machine.update_reference(t, X, remaining, dist)
             ph = self.machine.phase
             arrived = self.machine.arrived
             V_h = consensus.reference_speed(self.machine.n_arrived, n, self.V_min, self.V_max)
@@ -433,7 +506,7 @@ class FleetGuidance:
 
         # Section 3.2: the repulsion acts in every phase after STANDBY
         F = np.where((ph > Phase.STANDBY)[:, None], F, 0.0)
-        V_b, psi_b, gam_b = apply_potential_field(V_c, psi_dir, gam_c, F, self.right_of_way_gain)
+        V_b, psi_b, gam_b = apply_potential_field_reference(V_c, psi_dir, gam_c, F, self.right_of_way_gain)
         dpsi = consensus.wrap_pi(psi_b - consensus.wrap_pi(psi_dir))
         bank_only = np.isnan(psi_c)
         # While the field acts on a bank-only (path-following) aircraft it flies the blended

@@ -200,6 +200,8 @@ class Mission:
                 return True
             if self.ground.ready:
                 events += self._allocate(t, X)
+        # a copy, not the X[:, S.x:S.h + 1] view: its (column-major) layout sets einsum's summation
+        # order in topology.pairwise_distances, and with it the last bit of every distance
         pos = X[:, [S.x, S.y, S.h]]
         topo = topology.adjacency(pos, self.g1, self.sc.topology, variable=self.variable, check=False)
         A = topo.A
@@ -267,17 +269,16 @@ class Mission:
     def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
         """Links of G2 made and lost (weight crossing LINK_THRESHOLD), potential field on/off."""
         events = []
-        linked = (topo.A2 > LINK_THRESHOLD)
-        linked |= linked.T
-        if not np.array_equal(linked, self._links):  # the Python loop only when a link changes
+        linked, active, links_changed, active_changed = topology.link_state(
+            topo.A2, LINK_THRESHOLD, self._links, F, self._apf_active)
+        if links_changed:  # the Python loop only when a link changes
             changed = np.argwhere(np.triu(linked != self._links, 1))
             for i, j in changed:
                 what = "link_made" if linked[i, j] else "link_lost"
                 events.append((t, 0, what, f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
                                            f"at {topo.distances_m[i, j]:.0f} m"))
         self._links = linked
-        active = (F != 0.0).any(axis=1)
-        if not np.array_equal(active, self._apf_active):
+        if active_changed:
             for i in np.flatnonzero(active != self._apf_active):
                 events.append((t, int(i) + 1, "apf_on" if active[i] else "apf_off",
                                f"|F| = {np.linalg.norm(F[i]):.1f} m/s"))

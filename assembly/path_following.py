@@ -30,6 +30,7 @@ import numpy as np
 
 from aircraft.units import DEG_TO_RAD, G0_MPS2
 from assembly.dubins import DubinsPath, wrap_angle
+from assembly.scalar_math import clip as _clip, wrap as _wrap
 
 _FAR_M = 1.0e6  # length of the straight continuation appended after each path
 
@@ -89,6 +90,15 @@ class FleetTracks:
     def packed(self) -> np.ndarray:
         """(6, N, M) C-contiguous stack of x, y, h, psi, s, kappa: one argument for the numba kernel."""
         return np.ascontiguousarray(np.stack([self.x, self.y, self.h, self.psi, self.s, self.kappa]))
+
+    @functools.cached_property
+    def min_ds_m(self) -> float:
+        """The finest sample spacing over the fleet, m."""
+        return float(self.ds_m.min())
+
+    def window_samples(self, search_window_m: float) -> int:
+        """Samples in ``search_window_m`` at the finest sampling, ``ceil(window / min ds)``."""
+        return int(math.ceil(search_window_m / self.min_ds_m))
 
 
 def build_tracks(paths: Sequence[DubinsPath], step_m: float = 20.0) -> FleetTracks:
@@ -201,21 +211,6 @@ def follow_reference(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: 
 # transcendental functions (sin, cos, arctan) stay numpy calls between the kernels, since
 # numpy's SIMD arctan differs from libm's in the last bit and the outputs must stay identical.
 
-@numba.njit(cache=True, inline="always")
-def _clip(x, lo, hi):
-    """np.clip's scalar rule: NaN passes, else min(max(x, lo), hi) with numpy's comparisons."""
-    if x != x:
-        return x
-    m = x if x > lo else lo
-    return m if m < hi else hi
-
-
-@numba.njit(cache=True, inline="always")
-def _wrap(a):
-    """(a + pi) % 2 pi - pi, as wrap_angle / consensus.wrap_pi."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 @numba.njit(cache=True)
 def _nearest_kernel(T, n_valid, ds, p, s_prev, w):
     """Windowed nearest point and its projection. Returns (6, N): qx, qy, psi_q, s_q, h_q, kappa."""
@@ -311,7 +306,35 @@ def _follow_out_kernel(q, turn, atan_b, h, gamma, length, bank_lim, tau, climb_l
 
 def _follow_windowed(tracks: FleetTracks, p: np.ndarray, psi: np.ndarray, V: np.ndarray,
                      gains: PathFollowerGains, s_prev: np.ndarray) -> FollowCommand:
-    """:func:`follow` with ``s_prev_m`` given: numba kernels + numpy transcendental functions."""
+    """:func:`follow` with ``s_prev_m`` given: numba kernels + numpy arctan (sin and cos in
+    the kernel give numpy's bits; arctan does not)."""
+    w = tracks.window_samples(gains.search_window_m)
+    q = _nearest_cross_kernel(tracks.packed, tracks.n_valid, tracks.ds_m, p, s_prev, w, gains.cross_track_gain_per_m)
+    turn = _turn_kernel(q, np.arctan(q[7]), psi, V, gains.approach_angle_rad * (2.0 / math.pi),
+                        gains.heading_gain_per_s, G0_MPS2)
+    o = _follow_out_kernel(q, turn, np.arctan(turn[2]), p[:, 2], tracks.gamma_rad, tracks.length_m,
+                           gains.bank_limit_rad, gains.altitude_time_constant_s, gains.climb_limit_rad)
+    return FollowCommand(o[0], o[1], o[2], q[4], q[6], q[3], o[3])
+
+
+@numba.njit(cache=True)
+def _nearest_cross_kernel(T, n_valid, ds, p, s_prev, w, k_e):
+    """:func:`_nearest_kernel` and :func:`_cross_track_kernel` in one pass: (8, N) rows
+    qx, qy, psi_q, s_q, h_q, kappa, e, k_e e."""
+    q = _nearest_kernel(T, n_valid, ds, p, s_prev, w)
+    n = p.shape[0]
+    out = np.empty((8, n))
+    out[:6] = q
+    for i in range(n):
+        e = -(p[i, 0] - q[0, i]) * np.sin(q[2, i]) + (p[i, 1] - q[1, i]) * np.cos(q[2, i])
+        out[6, i] = e
+        out[7, i] = k_e * e
+    return out
+
+
+def _follow_windowed_unfused(tracks: FleetTracks, p: np.ndarray, psi: np.ndarray, V: np.ndarray,
+                             gains: PathFollowerGains, s_prev: np.ndarray) -> FollowCommand:
+    """The previous fast path (numpy sin and cos between the kernels), kept as a cross-check."""
     w = int(math.ceil(gains.search_window_m / float(tracks.ds_m.min())))
     q = _nearest_kernel(tracks.packed, tracks.n_valid, tracks.ds_m, p, s_prev, w)
     ct = _cross_track_kernel(p, q, np.sin(q[2]), np.cos(q[2]), gains.cross_track_gain_per_m)

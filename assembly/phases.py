@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+import numba
 import numpy as np
 
 from aircraft.state import S, check_fleet_state
@@ -78,7 +79,7 @@ class PhaseMachine:
 
     @property
     def n_arrived(self) -> int:
-        return int(self.arrived.sum())
+        return int(_count_finite(self.arrival_time_s))
 
     @property
     def tight_start_s(self) -> float | None:
@@ -100,8 +101,8 @@ class PhaseMachine:
             self.phase_start_s[i, int(new)] = t
             events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}"))
 
-    def _fleet_events(self, t: float, events: list) -> None:
-        fp = int(self.phase.min())
+    def _fleet_events(self, t: float, events: list, fp: int | None = None) -> None:
+        fp = int(self.phase.min()) if fp is None else fp
         if fp <= self._fleet_phase:
             return
         while self._fleet_phase < fp:  # one event per fleet phase entered, in order
@@ -148,7 +149,73 @@ class PhaseMachine:
         ``check=False`` skips validating X (the guidance hot path); ``track_positions_m``
         optionally gives X's (N, 3) positions in the formation's track frame
         (:func:`assembly.consensus.to_track`), used for the completion test in TIGHT.
+
+        The fast path of :meth:`update_reference` (same state changes and events): one numba
+        scan gives the phase range, the arrivals, "all arrived" and the speed spread, and
+        the Python code below runs only the branches that can fire.
         """
+        if check:
+            X = check_fleet_state(X)
+        L = np.asarray(remaining_length_m, dtype=float)
+        d = np.asarray(distance_to_point_m, dtype=float)
+        events: list = []
+        t = float(t)
+        ph = self.phase
+        pmin, pmax, now, n_now, all_arrived, spread = _scan_kernel(
+            ph, d, L, self.arrival_time_s, X, float(self.cfg.arrival_radius_m), PATH_END_TOLERANCE_M)
+        en_window = pmin <= Phase.POINT_ASSEMBLY <= pmax
+        if en_window and n_now:
+            for i in np.flatnonzero(now):  # Section 3.3: arrival within the radius, or at the path's end
+                self.arrival_time_s[i] = t
+                events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path "
+                                                         f"{max(L[i], 0.0):.1f} m, "
+                                                         f"{int(self.arrived.sum())} of {self.n} arrived"))
+        if pmin >= Phase.ACCOMPANYING:
+            pass
+        elif all_arrived:  # Section 3.4: all arrived -> the accompanying phase for everyone
+            self._set(t, ph < Phase.ACCOMPANYING, Phase.ACCOMPANYING, events)
+        elif en_window and n_now:
+            self._set(t, now, Phase.HOLDING, events)
+        if events:
+            pmin, pmax = phase_range(ph)
+        if pmin == pmax == Phase.ACCOMPANYING:
+            if spread < self.cfg.accompany_settle_speed_mps:
+                if self._settle_since_s is None:
+                    self._settle_since_s = t
+                if t - self._settle_since_s >= self.cfg.accompany_settle_time_s:
+                    self._set(t, np.ones(self.n, bool), Phase.TIGHT, events)
+            else:
+                self._settle_since_s = None
+        elif pmin == pmax == Phase.TIGHT:
+            self._completion(t, X, spread, events, track_positions_m)
+        self._fleet_events(t, events, None if events else pmin)
+        return events
+
+    def _completion(self, t: float, X: np.ndarray, spread: float, events: list,
+                    track_positions_m: np.ndarray | None) -> None:
+        """TIGHT -> COMPLETE once compressed, on the offsets and at a common speed (held)."""
+        f = self.formation
+        if track_positions_m is None:
+            track_positions_m = consensus.to_track(X[:, S.x:S.h + 1],
+                                                   consensus.track_frame(f.track_point_a_m, f.track_point_b_m))
+        rms = float(consensus.formation_rms_kernel(np.ascontiguousarray(track_positions_m),
+                                                   np.ascontiguousarray(self.tight_offsets_m)))
+        t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
+        ok = (t - t0 >= f.compression_time_s and rms < self.cfg.complete_position_error_m
+              and spread < self.cfg.complete_speed_spread_mps)
+        if ok:
+            if self._complete_since_s is None:
+                self._complete_since_s = t
+            if t - self._complete_since_s >= self.cfg.complete_hold_s:
+                self._set(t, np.ones(self.n, bool), Phase.COMPLETE, events)
+                events.append((t, 0, "complete", f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
+        else:
+            self._complete_since_s = None
+
+    def update_reference(self, t: float, X: np.ndarray, remaining_length_m: np.ndarray,
+               distance_to_point_m: np.ndarray, check: bool = True,
+               track_positions_m: np.ndarray | None = None) -> list[Event]:
+        """numpy implementation of :meth:`update` (its reference; same arguments and results)."""
         if check:
             X = check_fleet_state(X)
         L = np.asarray(remaining_length_m, dtype=float)
@@ -208,3 +275,66 @@ class PhaseMachine:
                 self._complete_since_s = None
         self._fleet_events(t, events)
         return events
+
+
+def phase_range(phase: np.ndarray) -> tuple[int, int]:
+    """(min, max) of an (N,) integer phase array (one pass, no temporaries)."""
+    return _phase_range_kernel(phase)
+
+
+@numba.njit(cache=True)
+def _phase_range_kernel(ph):
+    lo, hi = ph[0], ph[0]
+    for i in range(1, ph.shape[0]):
+        if ph[i] < lo:
+            lo = ph[i]
+        if ph[i] > hi:
+            hi = ph[i]
+    return int(lo), int(hi)
+
+
+@numba.njit(cache=True)
+def _count_finite(a):
+    """np.isfinite(a).sum() for a 1-D float array."""
+    k = 0
+    for i in range(a.shape[0]):
+        if np.isfinite(a[i]):
+            k += 1
+    return k
+
+
+@numba.njit(cache=True)
+def _scan_kernel(ph, d, L, arrival, X, radius, tol):
+    """One pass over the fleet for :meth:`PhaseMachine.update`.
+
+    Returns (phase min, phase max, arrivals now (N,) bool: in POINT_ASSEMBLY and within
+    ``radius`` of the point or ``tol`` of the path's end, their count, whether everyone has
+    arrived counting those, max(V) - min(V) with numpy's NaN propagation).
+    """
+    n = ph.shape[0]
+    lo, hi = ph[0], ph[0]
+    now = np.zeros(n, dtype=np.bool_)
+    n_now = 0
+    all_arrived = True
+    vmax, vmin = X[0, _IV], X[0, _IV]
+    nan = False
+    for i in range(n):
+        p = ph[i]
+        lo = p if p < lo else lo
+        hi = p if p > hi else hi
+        if p == _PA and (d[i] <= radius or L[i] <= tol):
+            now[i] = True
+            n_now += 1
+        if not (np.isfinite(arrival[i]) or now[i]):
+            all_arrived = False
+        v = X[i, _IV]
+        if v != v:
+            nan = True
+        vmax = v if v > vmax else vmax
+        vmin = v if v < vmin else vmin
+    spread = np.nan if nan else vmax - vmin
+    return int(lo), int(hi), now, n_now, all_arrived, spread
+
+
+_PA = int(Phase.POINT_ASSEMBLY)
+_IV = int(S.V)

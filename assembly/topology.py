@@ -186,6 +186,47 @@ def _graphs_kernel(z, g1, e, R, variable):
     return A1, A2, A
 
 
+def link_state(A2: np.ndarray, threshold: float, links_prev: np.ndarray, F: np.ndarray,
+               active_prev: np.ndarray):
+    """Which G2 links are made and which aircraft feel the potential field, and whether either changed.
+
+    Parameters
+    ----------
+    A2 : (N, N) G2 weights; threshold : float, a link is made above it (either direction)
+    links_prev : (N, N) bool, the previous ``linked``; F : (N, 3) repulsion, m/s
+    active_prev : (N,) bool, the previous ``active``
+
+    Returns
+    -------
+    linked (N, N) bool = (A2 > threshold) | (A2 > threshold).T, active (N,) bool = any(F != 0,
+    axis=1), and whether each differs from its previous value (np.array_equal).
+    """
+    return _link_state_kernel(np.ascontiguousarray(A2, dtype=float), float(threshold), links_prev,
+                              np.ascontiguousarray(F, dtype=float), active_prev)
+
+
+@numba.njit(cache=True)
+def _link_state_kernel(A2, thr, links_prev, F, active_prev):
+    n = A2.shape[0]
+    linked = np.empty((n, n), dtype=np.bool_)
+    links_changed = links_prev.shape[0] != n or links_prev.shape[1] != n
+    for i in range(n):
+        for j in range(n):
+            v = A2[i, j] > thr or A2[j, i] > thr
+            linked[i, j] = v
+            if not links_changed and v != links_prev[i, j]:
+                links_changed = True
+    active = np.zeros(n, dtype=np.bool_)
+    active_changed = active_prev.shape[0] != n
+    for i in range(n):
+        for k in range(F.shape[1]):
+            if F[i, k] != 0.0:
+                active[i] = True
+        if not active_changed and active[i] != active_prev[i]:
+            active_changed = True
+    return linked, active, links_changed, active_changed
+
+
 def adjacency_reference(positions_m: np.ndarray, g1: np.ndarray, params: TopologyParams,
                         variable: bool = True, distances_m: np.ndarray | None = None) -> Topology:
     """numpy implementation of :func:`adjacency` (the kernels' reference)."""

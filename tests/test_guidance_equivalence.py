@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from assembly import apf, consensus, dubins, topology
+from assembly import apf, consensus, dubins, guidance, topology
 from assembly import path_following as pf
-from assembly.mission import Mission, MissionOptions
+from assembly.mission import LINK_THRESHOLD, Mission, MissionOptions
 from assembly.scenario import load_scenario
 
 
@@ -80,6 +80,51 @@ def test_tight_arrival_topology_apf_match_reference(sc, n):
                     apf.repulsive_force_reference(P, ta_.A, sc.apf, ta_.distances_m))
 
 
+@pytest.mark.parametrize("n", [1, 2, 5, 100])
+def test_potential_field_blend_matches_reference(n):
+    """The blend of the commanded velocity with the repulsion (rule of the air, cap, arctan2)."""
+    rng = np.random.default_rng(200 + n)
+    for _ in range(50):
+        V, psi, gam = rng.uniform(0.5, 200, n), rng.uniform(-9, 9, n), rng.uniform(-0.3, 0.3, n)
+        F = rng.normal(size=(n, 3)) * rng.choice([0.1, 10.0, 1e4], size=(n, 1))
+        F[rng.uniform(size=n) < 0.4] = 0.0  # aircraft the field does not reach
+        a = guidance.apply_potential_field(V, psi, gam, F)
+        b = guidance.apply_potential_field_reference(V, psi, gam, F)
+        assert all(same(x, y) for x, y in zip(a, b))
+    zero = np.zeros((n, 3))
+    a = guidance.apply_potential_field(V, psi, gam, zero)
+    assert same(a[0], V) and same(a[2], gam) and same(a[1], consensus.wrap_pi(psi))
+
+
+def test_compressed_offsets_match_reference(sc):
+    f = sc.formation
+    loose, tight = np.asarray(f.loose_offsets_m, float), np.asarray(f.tight_offsets_m, float)
+    for t in np.linspace(-10.0, 1.2 * f.compression_time_s, 97):
+        assert same(consensus.compressed_offsets(loose, tight, t, f.compression_time_s),
+                    consensus.compressed_offsets_reference(loose, tight, t, f.compression_time_s))
+    with pytest.raises(ValueError, match="duration_s"):
+        consensus.compressed_offsets(loose, tight, 1.0, 0.0)
+
+
+@pytest.mark.parametrize("n", [1, 5, 40])
+def test_link_state_matches_numpy(n):
+    rng = np.random.default_rng(300 + n)
+    links_prev, active_prev = np.zeros((n, n), bool), np.zeros(n, bool)
+    for _ in range(30):
+        A2 = rng.uniform(size=(n, n)) * (rng.uniform(size=(n, n)) < 0.3)
+        F = rng.normal(size=(n, 3)) * (rng.uniform(size=(n, 1)) < 0.3)
+        linked, active, lc, ac = topology.link_state(A2, LINK_THRESHOLD, links_prev, F, active_prev)
+        want = A2 > LINK_THRESHOLD
+        want |= want.T
+        want_active = (F != 0.0).any(axis=1)
+        assert np.array_equal(linked, want) and np.array_equal(active, want_active)
+        assert lc == (not np.array_equal(want, links_prev)) and ac == (not np.array_equal(want_active, active_prev))
+        links_prev, active_prev = linked, active
+    # a fleet-size change counts as a change
+    assert topology.link_state(np.zeros((n, n)), LINK_THRESHOLD, np.zeros((0, 0), bool), np.zeros((n, 3)),
+                               np.zeros(0, bool))[2:] == (True, True)
+
+
 class ReferenceMission(Mission):
     """The mission with every guidance function replaced by its numpy reference."""
 
@@ -101,8 +146,11 @@ def _strip(kw):
 
 
 def test_mission_outputs_identical_to_reference(sc, tmp_path, monkeypatch):
-    """200 s of the paper mission (assembly, holding, accompanying, tight): same bytes."""
-    opt = MissionOptions(fdm="analytic", duration_s=200.0, seed=1, plots=False)
+    """340 s of the paper mission (assembly, holding, accompanying, tight, complete): same bytes.
+
+    The reference flies numpy's follower, phase machine, arrival, tight laws, topology and field.
+    """
+    opt = MissionOptions(fdm="analytic", duration_s=340.0, seed=1, plots=False)
     Mission(sc, opt).run(tmp_path / "fast")
     # the references take no check= argument: drop it
     ref_adj = topology.adjacency_reference
@@ -114,4 +162,5 @@ def test_mission_outputs_identical_to_reference(sc, tmp_path, monkeypatch):
     m.run(tmp_path / "ref")
     for name in ("trajectory.csv", "events.csv"):
         assert (tmp_path / "fast" / name).read_bytes() == (tmp_path / "ref" / name).read_bytes(), name
-    assert "TIGHT" in (tmp_path / "ref" / "events.csv").read_text()
+    ev = (tmp_path / "ref" / "events.csv").read_text()
+    assert "TIGHT" in ev and ",complete," in ev and "apf_on" in ev
