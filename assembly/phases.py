@@ -179,17 +179,21 @@ class PhaseMachine:
         if events:
             pmin, pmax = phase_range(ph)
         if pmin == pmax == Phase.ACCOMPANYING:
-            if spread < self.cfg.accompany_settle_speed_mps:
-                if self._settle_since_s is None:
-                    self._settle_since_s = t
-                if t - self._settle_since_s >= self.cfg.accompany_settle_time_s:
-                    self._set(t, np.ones(self.n, bool), Phase.TIGHT, events)
-            else:
-                self._settle_since_s = None
+            self._settle(t, spread, events)
         elif pmin == pmax == Phase.TIGHT:
             self._completion(t, X, spread, events, track_positions_m)
         self._fleet_events(t, events, None if events else pmin)
         return events
+
+    def _settle(self, t: float, spread: float, events: list) -> None:
+        """ACCOMPANYING -> TIGHT once the speed spread has stayed below the settle bound (Section 3.4)."""
+        if spread < self.cfg.accompany_settle_speed_mps:
+            if self._settle_since_s is None:
+                self._settle_since_s = t
+            if t - self._settle_since_s >= self.cfg.accompany_settle_time_s:
+                self._set(t, np.ones(self.n, bool), Phase.TIGHT, events)
+        else:
+            self._settle_since_s = None
 
     def _completion(self, t: float, X: np.ndarray, spread: float, events: list,
                     track_positions_m: np.ndarray | None) -> None:
@@ -213,8 +217,8 @@ class PhaseMachine:
             self._complete_since_s = None
 
     def update_reference(self, t: float, X: np.ndarray, remaining_length_m: np.ndarray,
-               distance_to_point_m: np.ndarray, check: bool = True,
-               track_positions_m: np.ndarray | None = None) -> list[Event]:
+                         distance_to_point_m: np.ndarray, check: bool = True,
+                         track_positions_m: np.ndarray | None = None) -> list[Event]:
         """numpy implementation of :meth:`update` (its reference; same arguments and results)."""
         if check:
             X = check_fleet_state(X)
@@ -248,31 +252,9 @@ class PhaseMachine:
         spread = float(V.max() - V.min())  # consensus.speed_spread
         pmin, pmax = int(ph.min()), int(ph.max())
         if pmin == pmax == Phase.ACCOMPANYING:
-            if spread < self.cfg.accompany_settle_speed_mps:
-                if self._settle_since_s is None:
-                    self._settle_since_s = t
-                if t - self._settle_since_s >= self.cfg.accompany_settle_time_s:
-                    self._set(t, np.ones(self.n, bool), Phase.TIGHT, events)
-            else:
-                self._settle_since_s = None
+            self._settle(t, spread, events)
         elif pmin == pmax == Phase.TIGHT:
-            f = self.formation
-            if track_positions_m is None:
-                track_positions_m = consensus.to_track(X[:, S.x:S.h + 1],
-                                                       consensus.track_frame(f.track_point_a_m, f.track_point_b_m))
-            rms = float(consensus.formation_rms_kernel(np.ascontiguousarray(track_positions_m),
-                                                       np.ascontiguousarray(self.tight_offsets_m)))
-            t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
-            ok = (t - t0 >= f.compression_time_s and rms < self.cfg.complete_position_error_m
-                  and spread < self.cfg.complete_speed_spread_mps)
-            if ok:
-                if self._complete_since_s is None:
-                    self._complete_since_s = t
-                if t - self._complete_since_s >= self.cfg.complete_hold_s:
-                    self._set(t, np.ones(self.n, bool), Phase.COMPLETE, events)
-                    events.append((t, 0, "complete", f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
-            else:
-                self._complete_since_s = None
+            self._completion(t, X, spread, events, track_positions_m)
         self._fleet_events(t, events)
         return events
 
