@@ -600,7 +600,16 @@ class JSBSimFleet:
         travel of the direct channels (the norm path is an ``aerosurface_scale``: +1 → upper
         limit, −1 → lower limit, so a central difference sees the mean of the two slopes).
         Call right after ``reset`` (FGLinearization needs the trimmed instance).
+
+        The trimmed state is first written into the instance's initial conditions: FGTrim
+        leaves ``ic/*`` at the air-start values (α = θ = 0), and FGLinearization's first
+        evaluation, rebuilt from them, was then off by 7e-7 ft/s² in V̇. Its 4-point
+        difference with a 1e-4 ft/s step turned that into X_V = -0.0242 /s instead of
+        -0.0195 /s, and the phugoid damping into 0.127 instead of 0.102.
         """
+        x = self.state()[i]
+        lat, lon, _ = self.frame.to_geodetic(x[S.x:S.x + 1], x[S.y:S.y + 1], x[S.h:S.h + 1])
+        self._place(self._fdms[i], x, float(lat[0]), float(lon[0]))
         lin = jsbsim.FGLinearization(self.exec_instance(i))
         A_fg, B_fg, _, _ = (np.asarray(m, dtype=float) for m in lin.state_space)
         names = tuple(lin.x_names)

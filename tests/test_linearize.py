@@ -166,8 +166,7 @@ def test_jsbsim_derivative_at_places_the_state_and_is_zero_at_trim():
 
 def test_jsbsim_fd_agrees_with_fglinearization():
     """Cross-check: FD through the interface vs jsbsim.FGLinearization on the same trim
-    (A4, ×1.5, 150 m/s): ωn within 1 % (spiral 5 %), ζ within 0.005 except the phugoid
-    (0.03: FGLinearization's speed damping differs, see report), control columns of B
+    (A4, ×1.5, 150 m/s): ωn within 1 % (spiral 5 %), ζ within 0.005, control columns of B
     (radians after the norm → rad conversion) within 0.1 %."""
     fleet, X0, U0 = _trimmed(JSBSimFleet)
     A_fg, B_fg = fg_linearization(fleet, 0)
@@ -176,7 +175,7 @@ def test_jsbsim_fd_agrees_with_fglinearization():
     for name in MODE_NAMES:
         rel = 0.05 if name == "spiral" else 0.01
         assert got[name].wn_rad_s == pytest.approx(ref[name].wn_rad_s, rel=rel), name
-        assert abs(got[name].zeta - ref[name].zeta) < (0.03 if name == "phugoid" else 0.005), name
+        assert abs(got[name].zeta - ref[name].zeta) < 0.005, name
     # The numbers JSBSIM.md lists for this case.
     assert ref["short_period"].eigenvalue == pytest.approx(-1.42 + 3.39j, abs=0.01)
     assert ref["roll"].eigenvalue == pytest.approx(-4.36, abs=0.01)
@@ -185,6 +184,21 @@ def test_jsbsim_fd_agrees_with_fglinearization():
     for row, col in ((S.q, 1), (S.p, 2), (S.r, 3), (S.p, 3)):
         assert lin.B[0, row, col] == pytest.approx(B_fg[row, col], rel=1e-3)
     assert lin.B[0, S.V, 0] == pytest.approx(B_fg[S.V, 0], rel=1e-3)  # thrust per throttle
+
+
+def test_fglinearization_speed_damping_regression():
+    """Regression: FGTrim leaves ``ic/*`` at the air-start values, and FGLinearization's first
+    evaluation was rebuilt from them. Its X_V = dV̇/dV came out -0.0242 /s instead of -0.0195 /s
+    (phugoid ζ 0.127 instead of 0.102). With the trimmed state written into the initial
+    conditions first, the first call equals a second call and the finite differences."""
+    fleet, X0, U0 = _trimmed(JSBSimFleet)
+    A_first, _ = fg_linearization(fleet, 0)
+    A_second, _ = fg_linearization(fleet, 0)
+    np.testing.assert_allclose(fleet.state(), X0, atol=1e-9)  # the cross-check leaves the trim alone
+    assert A_first[S.V, S.V] == pytest.approx(A_second[S.V, S.V], rel=1e-6)
+    lin = jacobians(fleet, X0, U0)
+    assert A_first[S.V, S.V] == pytest.approx(lin.A[0][S.V, S.V], rel=1e-4)
+    assert modes_of(A_first)["phugoid"].zeta == pytest.approx(modes_of(lin.A[0])["phugoid"].zeta, abs=1e-3)
 
 
 def test_jacobians_rejects_backend_without_derivative():
