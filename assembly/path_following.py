@@ -264,18 +264,6 @@ def _nearest_kernel(T, n_valid, ds, p, s_prev, w):
 
 
 @numba.njit(cache=True)
-def _cross_track_kernel(p, q, sin_psi, cos_psi, k_e):
-    """e = -(x - qx) sin psi_q + (y - qy) cos psi_q and k_e e, (2, N)."""
-    n = p.shape[0]
-    out = np.empty((2, n))
-    for i in range(n):
-        e = -(p[i, 0] - q[0, i]) * sin_psi[i] + (p[i, 1] - q[1, i]) * cos_psi[i]
-        out[0, i] = e
-        out[1, i] = k_e * e
-    return out
-
-
-@numba.njit(cache=True)
 def _turn_kernel(q, atan_e, psi, V_in, chi_scaled, k_psi, g0):
     """psi_c, V (>= 1) and the bank argument V psidot / g, (3, N)."""
     n = psi.shape[0]
@@ -319,8 +307,8 @@ def _follow_windowed(tracks: FleetTracks, p: np.ndarray, psi: np.ndarray, V: np.
 
 @numba.njit(cache=True)
 def _nearest_cross_kernel(T, n_valid, ds, p, s_prev, w, k_e):
-    """:func:`_nearest_kernel` and :func:`_cross_track_kernel` in one pass: (8, N) rows
-    qx, qy, psi_q, s_q, h_q, kappa, e, k_e e."""
+    """:func:`_nearest_kernel` and the cross-track error in one pass: (8, N) rows
+    qx, qy, psi_q, s_q, h_q, kappa, e = -(x - qx) sin psi_q + (y - qy) cos psi_q, k_e e."""
     q = _nearest_kernel(T, n_valid, ds, p, s_prev, w)
     n = p.shape[0]
     out = np.empty((8, n))
@@ -330,19 +318,6 @@ def _nearest_cross_kernel(T, n_valid, ds, p, s_prev, w, k_e):
         out[6, i] = e
         out[7, i] = k_e * e
     return out
-
-
-def _follow_windowed_unfused(tracks: FleetTracks, p: np.ndarray, psi: np.ndarray, V: np.ndarray,
-                             gains: PathFollowerGains, s_prev: np.ndarray) -> FollowCommand:
-    """The previous fast path (numpy sin and cos between the kernels), kept as a cross-check."""
-    w = int(math.ceil(gains.search_window_m / float(tracks.ds_m.min())))
-    q = _nearest_kernel(tracks.packed, tracks.n_valid, tracks.ds_m, p, s_prev, w)
-    ct = _cross_track_kernel(p, q, np.sin(q[2]), np.cos(q[2]), gains.cross_track_gain_per_m)
-    turn = _turn_kernel(q, np.arctan(ct[1]), psi, V, gains.approach_angle_rad * (2.0 / math.pi),
-                        gains.heading_gain_per_s, G0_MPS2)
-    o = _follow_out_kernel(q, turn, np.arctan(turn[2]), p[:, 2], tracks.gamma_rad, tracks.length_m,
-                           gains.bank_limit_rad, gains.altitude_time_constant_s, gains.climb_limit_rad)
-    return FollowCommand(o[0], o[1], o[2], q[4], ct[0], q[3], o[3])
 
 
 def remaining_length_m(tracks: FleetTracks, s_m) -> np.ndarray:
