@@ -33,8 +33,6 @@ heartbeat dead-reckoned by its age (:func:`assembly.comms.dead_reckon`).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from aircraft import N_STATE
@@ -153,17 +151,14 @@ class HeartbeatMonitor:
                     self.last_send_t_s[i] = ts
                     self._last_X[i] = Xi
                     self._last_engine[i] = eng
-        out = []
-        for i in range(self.n):
-            if self.declared[i]:
-                continue
-            if self._last_engine[i]:
-                out.append((i, "engine"))
-            elif (
-                math.isfinite(self.last_send_t_s[i])
-                and t - self.last_send_t_s[i] > self.timeout_s + _TIME_EPS_S
-            ):
-                out.append((i, "silent"))
+        engine = self._last_engine & ~self.declared
+        silent = (
+            ~self.declared
+            & ~engine
+            & np.isfinite(self.last_send_t_s)
+            & (t - self.last_send_t_s > self.timeout_s + _TIME_EPS_S)
+        )
+        out = [(int(i), "engine" if engine[i] else "silent") for i in np.flatnonzero(engine | silent)]
         for i, _ in out:
             self.declared[i] = True
             self.declared_t_s[i] = t

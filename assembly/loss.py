@@ -54,6 +54,7 @@ import numpy as np
 from aircraft import S, load_aircraft
 from assembly import apf, topology
 from assembly.dubins import planning_radius_m
+from assembly.faults import MIN_SURVIVORS
 from assembly.graphs import bypass_repair
 from assembly.ground_station import GroundStation
 from assembly.heartbeat import HeartbeatMonitor
@@ -175,6 +176,12 @@ class LossResponse:
                 )
         for i, why in self.monitor.update(t, X):
             events += self._declare(t, i, why, X)
+        if (self.members & ~self.declared).sum() < MIN_SURVIVORS:  # only possible with lost heartbeats
+            self.failure = (
+                f"fewer than {MIN_SURVIVORS} aircraft are left in the formation "
+                f"(declared lost: {', '.join(str(k + 1) for k in np.flatnonzero(self.declared))})"
+            )
+            return True, events
         if self._notice is not None:
             for e in self._notice.update(t):
                 if e.event == "ids_assigned":
@@ -226,10 +233,11 @@ class LossResponse:
         return np.array([float(np.clip(X[i, S.V], sp.V_min_mps, sp.V_max_mps)), 0.0, np.nan, np.nan])
 
     def _declare(self, t: float, i: int, why: str, X: np.ndarray) -> list:
+        self.started = True
         self.declared[i] = True
         self.declared_t_s[i] = t
         tf = self.fault_t_s[i]
-        if math.isfinite(tf):
+        if math.isfinite(tf) and t >= tf - _TIME_EPS_S:
             what = (
                 f"heartbeat {'reports an engine failure' if why == 'engine' else 'time-out'}; "
                 f"detection latency {t - tf:.2f} s"
@@ -319,21 +327,29 @@ class LossResponse:
         radio = self._radio_hold & self.present
         cmd[radio] = self._hold[radio]
         level = held & ~radio
-        for i in np.flatnonzero(level):
-            V = max(float(X[i, S.V]), 1.0)
-            gam = float(np.clip((self._hold_h[i] - X[i, S.h]) / (V * tau), -climb, climb))
-            cmd[i] = (self._hold[i, 0], 0.0, th0[i] + gam, np.nan)
-        for i in np.flatnonzero(self.engine_out & self.present):
-            lim = self.p.glide_flight_path_limit_rad
-            gam = float(
-                np.clip(
-                    self.p.glide_flight_path_rad
-                    + self.p.glide_speed_gain_rad_per_mps * (X[i, S.V] - self.glide_speed_mps),
-                    -lim,
-                    lim,
-                )
+        if level.any():  # straight and level: the altitude held as in STANDBY
+            V = np.maximum(X[level, S.V], 1.0)
+            gam = np.clip((self._hold_h[level] - X[level, S.h]) / (V * tau), -climb, climb)
+            cmd[level] = np.column_stack(
+                [self._hold[level, 0], np.zeros(V.size), th0[level] + gam, np.full(V.size, np.nan)]
             )
-            cmd[i] = (self.glide_speed_mps, 0.0, th0[i] + gam, np.nan)
+        glide = self.engine_out & self.present
+        if glide.any():  # wings level, pitching for the glide speed
+            lim = self.p.glide_flight_path_limit_rad
+            gam = np.clip(
+                self.p.glide_flight_path_rad
+                + self.p.glide_speed_gain_rad_per_mps * (X[glide, S.V] - self.glide_speed_mps),
+                -lim,
+                lim,
+            )
+            cmd[glide] = np.column_stack(
+                [
+                    np.full(gam.size, self.glide_speed_mps),
+                    np.zeros(gam.size),
+                    th0[glide] + gam,
+                    np.full(gam.size, np.nan),
+                ]
+            )
 
     def note_commands(self, cmd: np.ndarray) -> None:
         """The guidance's commands of a step before any fault (a radio failure holds the last ones)."""
@@ -503,6 +519,12 @@ class LossResponse:
             if math.isfinite(self.fault_t_s[i]) and self.fault_t_s[i] <= self.mission.fdm.time_s
         ]
 
+    def _separation_after(self, t0: float):
+        rec = self.mission.recorder
+        if rec.n_steps == 0:
+            return None, None, None
+        return _pair_min_after(rec.t_s, rec.X[:, :, [S.x, S.y, S.h]], t0)
+
     def summary(self) -> dict:
         """The summary keys of a run with faults (README "Outputs")."""
         mach = self.mission.guidance.machine
@@ -517,7 +539,9 @@ class LossResponse:
                     "kind": self.kind[i] or "none",
                     "t_s": _num(tf),
                     "detected_t_s": _num(td),
-                    "detection_latency_s": _num(td - tf) if math.isfinite(tf) else None,
+                    "detection_latency_s": _num(td - tf)
+                    if math.isfinite(tf) and td >= tf - _TIME_EPS_S
+                    else None,
                     "removed_t_s": _num(self.removed_t_s[i]),
                 }
             )
@@ -527,8 +551,12 @@ class LossResponse:
         reform = (
             (done[0] - max(t_fault)) if (done and t_fault and bool(self.members.sum() < self.n)) else None
         )
+        after = self._separation_after(min(t_fault)) if t_fault else (None, None, None)
         return {
             "faults": faults,
+            "min_separation_after_loss_m": after[0],
+            "min_separation_after_loss_pair": after[1],
+            "min_separation_after_loss_t_s": after[2],
             "lost_aircraft": [int(i) + 1 for i in np.flatnonzero(self.declared)],
             "survivors": [int(i) + 1 for i in np.flatnonzero(self.members)],
             "detection_latency_s": {
@@ -542,6 +570,24 @@ class LossResponse:
             "en_route_reallocations": self.decisions,
             "heartbeats": {"sent": int(self.monitor.sent.sum()), "lost": int(self.monitor.lost.sum())},
         }
+
+
+def _pair_min_after(t_s: np.ndarray, P: np.ndarray, t0: float, chunk: int = 256):
+    """Smallest distance between two aircraft both in the simulation at or after ``t0``: (m, "i-j", t)
+    or Nones. ``P`` (T, N, 3) positions, NaN for aircraft no longer there."""
+    k0 = int(np.searchsorted(t_s, t0 - _TIME_EPS_S))
+    n = P.shape[1]
+    iu, ju = np.triu_indices(n, 1)
+    best = (np.inf, None, None)
+    for a in range(k0, t_s.size, chunk):
+        Q = P[a : a + chunk]
+        d = np.linalg.norm(Q[:, iu] - Q[:, ju], axis=-1)
+        if np.isnan(d).all():
+            continue
+        k, q = np.unravel_index(int(np.nanargmin(d)), d.shape)
+        if d[k, q] < best[0]:
+            best = (float(d[k, q]), f"{iu[q] + 1}-{ju[q] + 1}", float(t_s[a + k]))
+    return best if best[1] is not None else (None, None, None)
 
 
 def _num(v):

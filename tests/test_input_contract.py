@@ -39,6 +39,8 @@ def add(section: str, line: str) -> str:
     return PAPER + f"\n{head}\n{line}\n"
 
 
+FAULT = "\n[[faults]]\naircraft = {a}\nt_s = {t}\n"  # one [[faults]] table appended to the paper scenario
+
 # (id, scenario text or bytes, extra arguments, text the message must contain)
 SCENARIO_CASES = [
     ("g1-not-a-list", edit("g1_edges = [[1, 2], [2, 4], [4, 5], [5, 3], [3, 1]]", "g1_edges = 5"), [], "g1_edges"),
@@ -107,6 +109,29 @@ SCENARIO_CASES = [
     ("heading-string", edit("heading_deg = 0.0", 'heading_deg = "north"'), [], "heading_deg"),
     ("gains-negative", edit("K_V = 0.2", "K_V = -0.2"), [], "K_V"),
     ("deg-and-rad-both", add("dubins", "bank_limit_rad = 0.5"), [], "bank_limit"),
+    # [[faults]] (losing an aircraft): aircraft in 1..N, a time inside the run, one fault per
+    # aircraft, at least two survivors, declared keys only, and [loss] against the rates
+    ("fault-aircraft-0", PAPER + FAULT.format(a=0, t=100.0), [], "[[faults]][0] aircraft"),
+    ("fault-aircraft-6", PAPER + FAULT.format(a=6, t=100.0), [], "[[faults]][0] aircraft"),
+    ("fault-aircraft-float", PAPER + FAULT.format(a=2.5, t=100.0), [], "[[faults]][0] aircraft"),
+    ("fault-t-0", PAPER + FAULT.format(a=2, t=0.0), [], "[[faults]][0] t_s"),
+    ("fault-t-after-run", PAPER + FAULT.format(a=2, t=450.0), [], "[[faults]][0] t_s"),
+    ("fault-t-string", PAPER + FAULT.format(a=2, t='"soon"'), [], "[[faults]][0] t_s"),
+    ("fault-kind-unknown", PAPER + FAULT.format(a=2, t=100.0) + 'kind = "fire"\n', [], "[[faults]][0] kind"),
+    ("fault-unknown-key", PAPER + FAULT.format(a=2, t=100.0) + "when = 3\n", [], "[[faults]][0] when"),
+    ("fault-t-missing", PAPER + "\n[[faults]]\naircraft = 2\n", [], "[[faults]][0] t_s"),
+    ("fault-twice-same-aircraft", PAPER + FAULT.format(a=2, t=100.0) + FAULT.format(a=2, t=200.0), [],
+     "[[faults]][1] aircraft"),
+    ("faults-one-survivor", PAPER + "".join(FAULT.format(a=a, t=100.0) for a in (1, 2, 3, 4)), [],
+     "[[faults]][3] aircraft"),
+    ("faults-not-tables", "faults = [1, 2]\n" + PAPER, [], "[[faults]][0]"),
+    ("faults-a-table", "faults = { aircraft = 2 }\n" + PAPER, [], "[[faults]]"),
+    ("fault-after-duration-arg", PAPER + FAULT.format(a=2, t=300.0), ["--duration", "200"], "[[faults]][0] t_s"),
+    ("loss-timeout-too-short", PAPER + FAULT.format(a=2, t=100.0) + "\n[loss]\nheartbeat_timeout_s = 0.5\n", [],
+     "heartbeat_timeout_s"),
+    ("loss-period-not-steps", PAPER + FAULT.format(a=2, t=100.0) + "\n[loss]\nheartbeat_period_s = 0.25\n", [],
+     "heartbeat_period_s"),
+    ("loss-slot-rule", add("loss", 'slot_rule = "shuffle"'), [], "slot_rule"),
     ("no-aircraft", "[scenario]\nduration_s = 10.0\n", [], "[aircraft]"),
     ("empty-file", "", [], "[aircraft]"),
     ("not-toml", '{"scenario": {"duration_s": 10}}', [], "not valid TOML"),

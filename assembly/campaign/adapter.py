@@ -77,6 +77,7 @@ METRIC_COLUMNS: tuple[str, ...] = (
     "lost_aircraft",
     "detection_latency_s",
     "time_to_reform_s",
+    "min_separation_after_loss_m",
     "mean_distance_to_arrival_m",
     "conflicts_predicted",
     "resolutions_tactical",
@@ -279,8 +280,9 @@ def row_metrics(summary: Mapping) -> dict:
     the fleet's mean distance flown to the assembly points; ``conflicts_predicted`` and
     ``resolutions_tactical`` are the layered method's counts (empty under ``paper``);
     ``lost_aircraft`` (the aircraft declared lost, space-separated), ``detection_latency_s``
-    (the largest fault-to-detection time) and ``time_to_reform_s`` (from the last fault to the
-    survivors' completion) are empty without faults.
+    (the largest fault-to-detection time), ``time_to_reform_s`` (from the last fault to the
+    survivors' completion) and ``min_separation_after_loss_m`` (between aircraft still in the
+    simulation, from the first fault on) are empty without faults.
     """
     cols = summary.get("collisions") or []
     eso = summary.get("eso_rms_error") or {}
@@ -297,6 +299,7 @@ def row_metrics(summary: Mapping) -> dict:
         "lost_aircraft": " ".join(str(a) for a in summary.get("lost_aircraft") or []),
         "detection_latency_s": max((summary.get("detection_latency_s") or {}).values(), default=None),
         "time_to_reform_s": summary.get("time_to_reform_s"),
+        "min_separation_after_loss_m": summary.get("min_separation_after_loss_m"),
         "mean_distance_to_arrival_m": _mean([v for v in (summary.get("distance_to_arrival_m") or {}).values()
                                              if v is not None]),
         "conflicts_predicted": (summary.get("avoidance") or {}).get("conflicts_predicted"),
