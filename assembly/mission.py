@@ -10,6 +10,11 @@ The loop is the guidance chain of the paper (Figure 5), run at three integer rat
 Time is always ``tick * dt`` from the FDM's integer tick counter. State lives in the FDM,
 the inner loop (observer and filters), the guidance (phase machine, follower) and the
 ground station; everything else is a pure function of arrays.
+
+A scenario with ``[[faults]]`` adds :class:`assembly.loss.LossResponse` (losing an aircraft:
+heartbeats, the loss notice, re-allocation, G1 repair), called at four marked places: the
+start of a guidance step, the guidance step once a fault has happened, the record, and the
+controls (throttle 0 after an engine failure).
 """
 from __future__ import annotations
 
