@@ -81,7 +81,7 @@ def run_mission(scenario="paper", fdm: str = "analytic", *, duration_s: float | 
         For a bad scenario or override (the message names the file and key).
     """
     from assembly.mission import Mission, MissionOptions
-    from assembly.phases import Phase
+    from assembly.loss import PHASE_NAMES  # the phases and REMOVED / LEFT_FORMATION after a fault
     from assembly.scenario import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides)
@@ -95,5 +95,5 @@ def run_mission(scenario="paper", fdm: str = "analytic", *, duration_s: float | 
     mission = Mission(sc, opt)
     summary = mission.run(None if out_dir is None else Path(out_dir))
     rec = mission.recorder
-    return MissionResult(summary=summary, trajectory=rec.trajectory_frame(Phase), topology=rec.topology_frame(),
+    return MissionResult(summary=summary, trajectory=rec.trajectory_frame(PHASE_NAMES), topology=rec.topology_frame(),
                          events=rec.events_frame(), out_dir=None if out_dir is None else Path(out_dir))

@@ -97,6 +97,13 @@ _GE_CHAIN = {
     "comms.ge_loss_good": 0.05,
     "comms.ge_loss_bad": 0.9,
 }
+
+
+def _fault(aircraft: int, t_s: float, kind: str) -> dict:
+    """One ``[[faults]]`` entry as dotted overrides (README "Losing an aircraft")."""
+    return {"faults[0].aircraft": aircraft, "faults[0].t_s": t_s, "faults[0].kind": kind}
+
+
 # aircraft 3 starts 600 m south of aircraft 1: the potential field acts from the first step of the assembly
 _NEAR = {"aircraft.position_m[2]": [-9600.0, -500.0, 3000.0]}
 # aircraft 1 starts 200 m above its point: the follower's flight-path command is active
@@ -141,6 +148,10 @@ def base_doc(name: str) -> str:
             paper, {"wind.severity": "light", "wind.steady_wind_mps": [6.0, 3.0, 0.0], "wind.onset_s": 2.0}
         ),
         "wind_frozen": apply_overrides(paper, {"wind.severity": "light", "wind.correlation": "frozen"}),
+        "lost_early": apply_overrides(paper, {**_fault(4, 4.0, "lost"), "scenario.duration_s": 30.0}),
+        "lost_tight": apply_overrides(paper, {**_fault(4, 170.0, "lost"), "scenario.duration_s": 200.0}),
+        "radio": apply_overrides(paper, {**_fault(4, 200.0, "radio"), "scenario.duration_s": 300.0}),
+        "engine": apply_overrides(paper, {**_fault(4, 4.0, "engine"), "scenario.duration_s": 40.0}),
     }
     for shape in ("echelon", "grid"):
         docs[shape] = apply_overrides(docs["generated"], {"formation.shape": shape})
@@ -165,18 +176,29 @@ def mission(doc_json: str) -> dict:
     """A short analytic mission (``run_mission``): its outputs by name, as arrays or JSON text.
 
     The scenario's own duration if at most SHORT_S, else MISSION_S."""
+    sc = scenario(doc_json)
+    return _mission(doc_json, None if sc.duration_s <= SHORT_S else MISSION_S)
+
+
+@functools.lru_cache(maxsize=None)
+def mission_full(doc_json: str) -> dict:
+    """The analytic mission for the scenario's own duration (a loss in the tight phase, a silent
+    aircraft crossing the formation: minutes of simulated time, seconds of wall time)."""
+    return _mission(doc_json, None)
+
+
+def _mission(doc_json: str, duration_s: float | None) -> dict:
     from assembly import run_mission
 
-    sc = scenario(doc_json)
-    res = run_mission(sc, fdm="analytic", duration_s=None if sc.duration_s <= SHORT_S else MISSION_S)
+    res = run_mission(scenario(doc_json), fdm="analytic", duration_s=duration_s)
     return _outputs(res.summary, res.trajectory, res.topology, res.events)
 
 
 @functools.lru_cache(maxsize=None)
 def mission_on(doc_json: str, duration_s: float, fdm_factory) -> dict:
     """A mission on the FDM ``fdm_factory`` builds (:class:`assembly.mission.Mission`)."""
+    from assembly.loss import PHASE_NAMES
     from assembly.mission import Mission, MissionOptions
-    from assembly.phases import Phase
 
     sc = scenario(doc_json)
     m = Mission(
@@ -186,7 +208,7 @@ def mission_on(doc_json: str, duration_s: float, fdm_factory) -> dict:
     )
     summary = m.run(None)
     rec = m.recorder
-    return _outputs(summary, rec.trajectory_frame(Phase), rec.topology_frame(), rec.events_frame())
+    return _outputs(summary, rec.trajectory_frame(PHASE_NAMES), rec.topology_frame(), rec.events_frame())
 
 
 def _outputs(summary, tr, topo, ev) -> dict:
@@ -202,6 +224,12 @@ def _outputs(summary, tr, topo, ev) -> dict:
         "final_speed_spread_mps",
         "eso_rms_error",
         "min_separation_m",
+        "faults",
+        "detection_latency_s",
+        "time_to_reform_s",
+        "heartbeats",
+        "g1_repairs",
+        "en_route_reallocations",
     )
     return {
         "cmd": tr[["V_cmd", "phi_cmd", "theta_cmd", "psi_cmd"]].to_numpy(),
@@ -394,6 +422,7 @@ def offsets(doc_json: str) -> dict:
 
 PROBES = {
     "mission": mission,
+    "mission_full": mission_full,
     "guidance": guidance,
     "phases": phases,
     "allocation": allocation,
@@ -627,6 +656,22 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("comms", "field_information"): Check("sensed", base="near_comms"),
     ("comms", "sensing_range_m"): Check(500.0, base="near", also={"comms.field_information": "sensed"}),
     ("outputs", "eso_transient_s"): Check(5.0, outputs=("summary",)),
+    # losing an aircraft (U4 lost at 4 s, in the tight phase at 170 s, silent at 200 s, engine out at 4 s)
+    ("loss", "heartbeat_period_s"): Check(0.3, outputs=("events", "summary"), base="lost_early"),
+    ("loss", "heartbeat_timeout_s"): Check(3.0, outputs=("events", "summary"), base="lost_early"),
+    ("loss", "heartbeat_loss_probability"): Check(0.3, outputs=("summary",), base="lost_early"),
+    ("loss", "reassign_en_route"): Check(False, outputs=("summary",), base="lost_early"),
+    ("loss", "reassign_min_gain_m"): Check(
+        0.0, outputs=("summary",), base="lost_early", also={"loss.reassign_min_gain_fraction": 0.0}
+    ),
+    ("loss", "reassign_min_gain_fraction"): Check(0.5, outputs=("summary",), base="lost_early"),
+    ("loss", "reform_time_s"): Check(10.0, "mission_full", base="lost_tight"),
+    ("loss", "silent_avoidance_s"): Check(120.0, "mission_full", base="radio"),
+    ("loss", "glide_speed_mps"): Check(160.0, base="engine"),
+    ("loss", "glide_flight_path_deg"): Check(-10.0, base="engine"),
+    ("loss", "glide_speed_gain_rad_per_mps"): Check(0.002, base="engine"),
+    ("loss", "glide_flight_path_limit_deg"): Check(2.0, base="engine"),
+    ("loss", "exit_altitude_m"): Check(2990.0, outputs=("events",), base="engine"),
     ("outputs", "final_window_s"): Check(3.0, outputs=("summary",)),
     ("outputs", "link_event_weight"): Check(0.3, outputs=("events",)),
     ("outputs", "topology_log"): Check("all", outputs=("weights",)),
@@ -642,6 +687,8 @@ OWN_TESTS = {
     ("disturbance", "w1_moment_gain_per_s"): "test_w1_moment_gain_acts_where_w1_cannot_enter_the_kinematics",
     ("frame", "origin_lat_deg"): "test_the_frame_origin_reaches_the_fdm_and_the_acmi_file",
     ("frame", "origin_lon_deg"): "test_the_frame_origin_reaches_the_fdm_and_the_acmi_file",
+    # one rule so far ("remove"): tests/test_reallocation.py checks what it does
+    ("loss", "slot_rule"): "test_nobody_en_route_and_the_slot_rule",
 }
 
 # Keys that only name or describe a run: reported, and nothing else may change.
