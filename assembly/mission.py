@@ -372,11 +372,13 @@ class Mission:
         self._guidance_k += 1
         self.recorder.events_from(events)
         fly = getattr(self.fdm, "fly_interval", None)
-        if fly is not None and self.kinematic_w1 and self.wind is None:
+        engine_out = self.loss is not None and bool(self.loss.engine_out.any())
+        if fly is not None and self.kinematic_w1 and self.wind is None and not engine_out:
             # The whole interval in one call (the analytic backend): the same control steps as
             # _control_step's, the FDM, inner loop and injector left as that loop leaves them.
             # With the project's wind the loop below runs instead: the wind field is sampled at
-            # every control step (_step_wind), which the fused call does not do.
+            # every control step (_step_wind), which the fused call does not do; after an engine
+            # failure too: its throttle is overridden at every control step (LossResponse.controls).
             rec = fly(self.inner, self.injector, cmd, self.control_per_guidance, self.fdm_per_control)
             self._control_k += self.control_per_guidance
             if rec.t_s >= self.sc.outputs.eso_transient_s:

@@ -128,8 +128,12 @@ def test_an_engine_failure_glides_away_and_leaves():
     (removed,) = events(m, "aircraft_removed")
     glide = (t >= 200.0) & (t < removed[0])
     assert np.all(m.recorder.controls[glide, 3, 0] == 0.0)  # throttle 0
-    h = m.recorder.X[glide, 3, S.h]
-    assert h[-1] < 2000.0 + 20.0 and np.all(np.diff(h[100:]) < 0.0)  # gliding down to the exit altitude
+    h, V = m.recorder.X[glide, 3, S.h], m.recorder.X[glide, 3, S.V]
+    # no thrust: the energy height h + V^2 / 2g only falls (drag), step by step; the glide first
+    # trades speed for height (pitch for speed), then, near the glide speed, descends to the exit
+    assert np.all(np.diff(h + V**2 / (2.0 * 9.80665)) < 0.0)
+    near = np.flatnonzero(V <= sc.speeds.V_min_mps + 2.0)[0]
+    assert h[-1] < 2000.0 + 20.0 and np.all(np.diff(h[near:]) < 0.0)
     assert np.all(np.abs(m.recorder.X[glide, 3, S.phi]) < np.radians(5.0))  # wings level
     assert np.isnan(m.recorder.X[t >= removed[0], 3]).all()
     assert s["collisions"] == [] and present_min_separation(m) > sc.apf.z_min_m
