@@ -37,7 +37,8 @@ __all__ = [
     "wrap_pi", "laplacian_apply", "angle_laplacian_apply", "reference_speed", "accompany_speed",
     "coordinated_arrival_speed", "coordinated_arrival_speed_kernel", "TrackFrame", "track_frame", "to_track",
     "from_track", "slot_errors", "track_errors", "tight_commands", "tight_commands_kernel", "smoothstep",
-    "compressed_offsets", "formation_error", "formation_rms", "speed_spread", "TRACK_ERROR_FORMS",
+    "compressed_offsets", "compression_time_s", "formation_error", "formation_rms", "speed_spread",
+    "TRACK_ERROR_FORMS",
 ]
 
 SUB_SCHEDULE_WEIGHTS = {2: 1.0 / 6.0, 3: 1.0 / 4.0, 4: 1.0 / 3.0}  # Section 3.4: V_h weight on V_max
@@ -422,6 +423,46 @@ def compressed_offsets(loose: np.ndarray, tight: np.ndarray, t_since_start_s: fl
     if w >= 1.0:
         return tight.copy()
     return (1.0 - w) * loose + w * tight
+
+
+SMOOTHSTEP_PEAK_SLOPE = 1.5  # max of d/ds (3 s^2 - 2 s^3), at s = 1/2
+
+
+def compression_time_s(loose: np.ndarray, tight: np.ndarray, base_time_s: float, V_min: float, V_max: float,
+                       heading_limit_rad: float, pitch_limit_rad: float, fraction: float) -> float:
+    """The compression time of a fleet: the base time, or longer where the formation's own
+    aircraft could not follow the moving slots (docs/model.md §9.4).
+
+    The centred desired offsets move by d_i = (o_i^tight - mean) - (o_i^loose - mean); under
+    the smoothstep blend over T_c they move at most ``1.5 |d_i| / T_c`` per axis. What an
+    aircraft of the formation can add to the formation's motion, about V_h = (V_min + V_max)/2
+    (all arrived, Section 3.4), is (V_max - V_min)/2 along the track (the speed envelope),
+    V_h sin(heading_limit) across it and V_h sin(pitch_limit) vertically (the tight law's
+    deviation clips). The rule keeps every peak rate within ``fraction`` of that:
+
+        T_c = max( base_time_s,  max over axes of 1.5 max_i |d_i,axis| / (fraction a_axis) )
+
+    Parameters
+    ----------
+    loose, tight : (N, 3) (forward, right, up) offsets, m
+    base_time_s : float, the scenario's compression time, s
+    V_min, V_max : float, speed envelope, m/s
+    heading_limit_rad, pitch_limit_rad : float, the tight law's deviation clips, rad
+    fraction : float in (0, 1], the share of each axis' authority the compression may use
+
+    Returns
+    -------
+    float, s
+    """
+    lo = np.asarray(loose, dtype=float)
+    ti = np.asarray(tight, dtype=float)
+    d = np.abs((ti - ti.mean(axis=0)) - (lo - lo.mean(axis=0))).max(axis=0)
+    V_h = 0.5 * (V_min + V_max)
+    quarter = 0.5 * math.pi  # a clip beyond 90 deg gives no more cross-track speed than 90 deg
+    authority = np.array([0.5 * (V_max - V_min), V_h * math.sin(min(heading_limit_rad, quarter)),
+                          V_h * math.sin(min(pitch_limit_rad, quarter))])
+    need = SMOOTHSTEP_PEAK_SLOPE * d / (float(fraction) * authority)
+    return max(float(base_time_s), float(need.max()))
 
 
 def formation_rms(q: np.ndarray, offsets: np.ndarray) -> float:

@@ -22,6 +22,12 @@ protocol reads ``xdot = -L x``.
   back up the right side (the odd slots in decreasing order) to the leader. Aircraft 2 and
   3, the first pair of wingmen, are not linked (for N >= 4), as in Section 4. This follows
   the slot numbering of :func:`assembly.shapes.formation_offsets` ("v", "line_abreast").
+* ``"KIND+hub"`` (e.g. ``"nearest:2+hub"``): the graph of KIND plus the directed star from
+  aircraft 1 to every other aircraft (aircraft 1 broadcasts to the fleet). Every aircraft
+  then hears one common node, so lambda_2 stays at about 1 for any N: the disagreement
+  with aircraft 1 decays at least as fast as under the edge 1 -> i alone. A graph of bounded
+  degree on the formation's lattice instead has lambda_2 ~ 1 / N^2 (``nearest:2`` on a V:
+  0.17, 0.032, 0.0044 at N = 10, 20, 50), so its slowest consensus mode slows with N^2.
 * a sequence of ``(from, to)`` pairs: an explicit edge list, validated and returned.
 
 Algebraic connectivity of a digraph (:func:`algebraic_connectivity`): the smallest real
@@ -41,10 +47,11 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["G1_KINDS", "DISTANCE_TIE_M", "g1_edges", "adjacency_from_edges", "laplacian", "strong_components",
+__all__ = ["G1_KINDS", "HUB_SUFFIX", "DISTANCE_TIE_M", "g1_edges", "adjacency_from_edges", "laplacian", "strong_components",
            "is_strongly_connected", "algebraic_connectivity", "symmetrised_connectivity"]
 
-G1_KINDS: tuple[str, ...] = ("ring", "chain_ring", "nearest:K", "paper")
+G1_KINDS: tuple[str, ...] = ("ring", "chain_ring", "nearest:K", "paper")  # each also as "KIND+hub"
+HUB_SUFFIX = "+hub"  # "KIND+hub": KIND plus the star 1 -> every other aircraft
 DISTANCE_TIE_M = 1e-6  # "nearest:K": slot distances equal to within this are ties (lattice formations)
 
 
@@ -161,8 +168,8 @@ def g1_edges(kind, n: int, offsets_m=None) -> tuple[tuple[int, int], ...]:
 
     Parameters
     ----------
-    kind : "ring", "chain_ring", "nearest:K" (K an integer in 1..N-1), "paper", or a
-        sequence of (from, to) pairs
+    kind : "ring", "chain_ring", "nearest:K" (K an integer in 1..N-1), "paper", any of them
+        followed by "+hub", or a sequence of (from, to) pairs
     n : int, number of aircraft, >= 1
     offsets_m : (N, 3) array, the formation offsets; required by "nearest:K"
 
@@ -173,6 +180,10 @@ def g1_edges(kind, n: int, offsets_m=None) -> tuple[tuple[int, int], ...]:
     n = _check_n(n)
     if not isinstance(kind, str):
         return _check_edges(kind, n)
+    if kind.endswith(HUB_SUFFIX):
+        base = g1_edges(kind[:-len(HUB_SUFFIX)], n, offsets_m)
+        edges = set(base) | {(1, i) for i in range(2, n + 1)}
+        return tuple(sorted(edges, key=lambda e: (e[1], e[0])))
     if kind == "ring":
         return tuple(_ring(range(1, n + 1)))
     if kind == "chain_ring":

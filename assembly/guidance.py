@@ -25,7 +25,7 @@ ACCOMPANYING    assembly point along the formation heading, phi_cmd = 0 and alti
                 (``"wings_level"``, the paper's phi_ig2 = 0); speed
                 V_ig2 = V_h - sum_{j arrived} a K_V (V_i - V_j).
 TIGHT,          Section 3.5 virtual-centre laws (:func:`assembly.consensus.tight_commands`)
-COMPLETE        with the desired offsets compressed loose -> tight over compression_time_s.
+COMPLETE        with the desired offsets compressed loose -> tight over the compression time.
 
 Every piece has a numpy reference ``name`` and a numba twin ``name_kernel``; the
 ``method`` of :class:`FleetGuidance` picks one path for the whole step.
@@ -323,6 +323,7 @@ class FleetGuidance:
         self.sc = scenario
         self.n = scenario.n
         self.machine = PhaseMachine(self.n, scenario, method=method)
+        self.compression_time_s = scenario.compression_time_s  # docs/model.md §9.4
         av, gd = scenario.avoidance, scenario.guidance
         self.right_of_way_gain = float(av.starboard_turn_gain) if av.starboard_turn else 0.0
         self.cap_fraction = float(av.cap_fraction) if av.cap_avoidance else math.inf
@@ -500,4 +501,4 @@ class FleetGuidance:
         if t0 is None:
             return self.loose_offsets_m.copy()
         return consensus.compressed_offsets(self.loose_offsets_m, self.tight_offsets_m, t - t0,
-                                            self.sc.formation.compression_time_s)
+                                            self.compression_time_s)

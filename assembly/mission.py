@@ -41,6 +41,7 @@ from assembly.phases import Phase
 from assembly.mission_outputs import DeferredInterrupt, write_outputs
 from assembly.recorder import GrowingArray, Recorder
 from assembly.scenario import MAX_DURATION_S, Scenario
+from assembly.stretch import stretch_paths
 
 
 
@@ -142,6 +143,8 @@ class Mission:
         self.recorder = Recorder(n, z_min_m=sc.apf.z_min_m, comm_radius_m=sc.topology.comm_radius_m,
                                  topology_log=sc.outputs.topology_log)
         self.allocation = None
+        self.paths = None  # the paths flown: the allocation's, stretched where [dubins] stretch says so
+        self.stretch = None  # the StretchResult of the detour method
         self.points_m = None
         self.trim_controls = None
         self.theta_trim = None
@@ -185,10 +188,37 @@ class Mission:
             events.append((t, i + 1, "path_planned", f"{path.word} {path.length:.0f} m to M{res.assignment[i] + 1}"))
         for i, j, c in res.exempt_crossings:
             events.append((t, 0, "paths_cross", f"U{i + 1} and U{j + 1} (fixed) at x = {c.x_m:.0f} m, y = {c.y_m:.0f} m"))
-        profiles, strategic_events = self._strategic_layers(t, X, res.paths)
+        self.paths, stretch_events = self._stretch(t, res.paths)
+        events += stretch_events
+        profiles, strategic_events = self._strategic_layers(t, X, self.paths)
         events += strategic_events
-        events += self.guidance.start_assembly(t, res.paths, res.assignment, profiles)
+        events += self.guidance.start_assembly(t, self.paths, res.assignment, profiles)
         return events
+
+    def _stretch(self, t: float, paths):
+        """``[dubins] stretch = "detour"``: paths too short for the time-coordinated window are
+        stretched through a waypoint (:mod:`assembly.stretch`, docs/model.md §8.6); the paths to
+        fly and the events."""
+        d, sp = self.sc.dubins, self.sc.speeds
+        if d.stretch == "none":
+            return tuple(paths), []
+        st = stretch_paths(paths, sp.V_min_mps, sp.V_max_mps, d.stretch_margin, grid_step_m=d.stretch_grid_step_m,
+                           tolerance_m=d.stretch_tolerance_m, heading_step_rad=d.stretch_heading_step_rad,
+                           shortlist=d.stretch_shortlist, max_raise=d.stretch_max_raise,
+                           raise_step=d.stretch_raise_step,
+                           crossing_step_m=self.sc.allocation.crossing_step_m)
+        self.stretch = st
+        events = []
+        for i in np.flatnonzero(st.stretched):
+            p = st.paths[i]
+            events.append((t, int(i) + 1, "path_stretched",
+                           f"{p.word} {p.length:.0f} m (from {paths[i].length:.0f} m; target {st.target_m:.0f} m), "
+                           f"waypoint ({p.waypoint[0]:.0f}, {p.waypoint[1]:.0f}) m, {p.detour_m:.0f} m from "
+                           f"the path's middle"))
+        for i in np.flatnonzero((np.array([p.length for p in paths]) < st.target_m) & ~st.stretched):
+            events.append((t, int(i) + 1, "path_not_stretched", f"no detour of {paths[i].length:.0f} m reaches "
+                                                                 f"{st.target_m:.0f} m within the window"))
+        return st.paths, events
 
     def _strategic_layers(self, t: float, X: np.ndarray, paths):
         """The layered method's strategic layer: predict the plan in 4-D, resolve its conflicts with

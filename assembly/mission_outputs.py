@@ -82,8 +82,8 @@ def write_outputs(mission, out_dir: Path, summary: dict, interrupt: DeferredInte
             out_dir, rec.t_s, rec.X, pairs, dist, weight, g1_edges=sc.g1_edges,
             comm_radius_m=sc.topology.comm_radius_m, c0=sc.topology.c0, h=sc.topology.h,
             z_min_m=sc.apf.z_min_m, phase_times_s=phase_times,
-            dubins_paths=([p.sample(PATH_PLOT_STEP_M) for p in mission.allocation.paths]
-                          if mission.allocation else None),
+            dubins_paths=([p.sample(PATH_PLOT_STEP_M) for p in mission.paths]
+                          if mission.paths is not None else None),
             assembly_points_m=mission.points_m, stop=lambda: interrupt.hit))
     if interrupt.hit and summary["status"] != "interrupted":
         before = f" (the run itself had ended {summary['status']}" + (

@@ -61,6 +61,7 @@ class PhaseMachine:
         self.n = int(n)
         self.cfg = scenario.phases
         self.formation = scenario.formation
+        self.compression_time_s = scenario.compression_time_s  # docs/model.md §9.4
         self.phase = np.full(self.n, int(Phase.STANDBY))
         self.arrival_time_s = np.full(self.n, np.nan)
         self.phase_start_s = np.full((self.n, len(Phase)), np.nan)
@@ -211,7 +212,7 @@ class PhaseMachine:
             frame = consensus.track_frame(f.track_point_a_m, f.track_point_b_m)
         rms = consensus.formation_rms(consensus.to_track(X[:, S.x:S.h + 1], frame), self.tight_offsets_m)
         t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
-        ok = (t - t0 >= f.compression_time_s and rms < self.cfg.complete_position_error_m
+        ok = (t - t0 >= self.compression_time_s and rms < self.cfg.complete_position_error_m
               and spread < self.cfg.complete_speed_spread_mps)
         if ok:
             if self._complete_since_s is None:

@@ -36,8 +36,10 @@ S_POS = slice(_IX, _IH + 1)
 def _parse_g1(value):
     """G1 as written in a scenario: a generator name or explicit 1-based [from, to] edges."""
     if isinstance(value, str):
-        if value not in G1_GENERATORS and not (value.startswith("nearest:") and value[8:].isdigit()):
-            raise ValueError(f"one of {', '.join(repr(g) for g in G1_GENERATORS)}, 'nearest:K' or a list of "
+        base = value[:-len("+hub")] if value.endswith("+hub") else value
+        if base not in G1_GENERATORS and not (base.startswith("nearest:") and base[8:].isdigit()):
+            raise ValueError(f"one of {', '.join(repr(g) for g in G1_GENERATORS)}, 'nearest:K', any of them "
+                             "followed by '+hub', or a list of "
                              "[from, to] edges")
         return value
     if not isinstance(value, (list, tuple)) or not value:
@@ -64,7 +66,8 @@ class TopologyParams(Section):
                       choices=("variable", "static"), source="paper")
     g1_edges: Any = param("paper", "G1 as [from, to] edges (1-based), or a generator (assembly.graphs): "
                           "\"paper\" (the ring 1->2->4->5->3->1 for 5 aircraft, 2 and 3 not linked; any N), "
-                          "\"ring\", \"chain_ring\" or \"nearest:K\" (the K nearest tight slots)",
+                          "\"ring\", \"chain_ring\" or \"nearest:K\" (the K nearest tight slots), each "
+                          "optionally \"+hub\" (aircraft 1 also broadcasts to all)",
                           kind="custom", parse=_parse_g1,
                           type_text="edges or string", default_text='"paper"')
     c0: float = param(15.0, "steepness c0 of f(z) (Section 4)", unit="1", lo=0.0, lo_open=True, source="paper")

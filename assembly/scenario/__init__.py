@@ -44,6 +44,7 @@ from assembly.path_following import PathFollowerGains
 from assembly.graphs import g1_edges as generated_g1_edges
 from assembly.graphs import strong_components
 from assembly.shapes import SHAPES, VERTICAL_RULES, formation_offsets
+from assembly.stretch import STRETCH_METHODS
 from assembly.topology import TopologyParams
 from simbase.schema import (ConfigError, Described, FieldError, Section, describe, format_value, load_section,
                             param)
@@ -214,7 +215,15 @@ class Formation(Section):
                                                kind="array", shape=("N", 3), optional=True,
                                                default_text="generated")
     compression_time_s: float = param(120.0, "loose -> tight offsets blended over this time (Section 3.5's "
-                                      "time-related compression)", unit="s", lo=0.0, lo_open=True)
+                                      "time-related compression); with compression_rule = \"speed_authority\" "
+                                      "the shortest", unit="s", lo=0.0, lo_open=True)
+    compression_rule: str = param("speed_authority", "fixed (compression_time_s) or speed_authority (longer "
+                                  "where the slots would move faster than compression_speed_fraction of what the "
+                                  "aircraft can add, docs/model.md 9.4)", choices=("fixed", "speed_authority"))
+    compression_speed_fraction: float = param(0.65, "speed_authority: the share of the speed envelope's half "
+                                              "width (along), V_h sin(heading clip) (across) and V_h sin(pitch "
+                                              "clip) (up) the slots may move at (the paper's 120 s uses 0.64 "
+                                              "along)", unit="1", lo=0.0, hi=1.0, lo_open=True)
     track_point_a_m: tuple | None = param(None, "track point A of the tight phase", unit="m", length=3,
                                           optional=True, default_text="reference_point_m")
     track_point_b_m: tuple | None = param(None, "track point B of the tight phase", unit="m", length=3,
@@ -277,6 +286,26 @@ class Dubins(Section):
                                        file_unit="deg", lo=0.0, hi=30.0 * DEG, lo_open=True)
     planning_speed_mps: float = param(150.0, "speed V of the planning radius (the Table 1 speed)", unit="m/s",
                                       lo=0.0, lo_open=True)
+    stretch: str = param("detour", "none (the shortest paths) or detour (paths too short to be flown in the "
+                         "time-coordinated window are stretched through a waypoint, docs/model.md 8.6)",
+                         choices=STRETCH_METHODS)
+    stretch_margin: float = param(0.05, "detour: every path reaches (1 + this) L_max V_min / V_plan, so the "
+                                  "shortest flies (1 + this) V_min (at most L_max: every path as long as the longest)",
+                                  unit="1", lo=0.0, hi=1.0)
+    stretch_grid_step_m: float = param(1000.0, "detour: spacing of the grid of waypoints searched", unit="m",
+                                       lo=0.0, hi=5000.0, lo_open=True)
+    stretch_max_raise: float = param(0.5, "detour: where a path has no detour of a length in [target, L_max], "
+                                     "L_max (and with it the target) is raised by up to this fraction",
+                                     unit="1", lo=0.0, hi=2.0)
+    stretch_raise_step: float = param(0.05, "detour: ... in steps of this fraction of L_max", unit="1", lo=0.0,
+                                      hi=1.0, lo_open=True)
+    stretch_shortlist: int = param(8, "detour: waypoints per path (nearest the target length) whose crossings "
+                                   "with the other paths are counted", unit="1", lo=1, hi=100)
+    stretch_tolerance_m: float = param(0.1, "detour: the bisection stops this close to the target length",
+                                       unit="m", lo=0.0, hi=100.0, lo_open=True)
+    stretch_heading_step_rad: float = param(10.0 * DEG, "detour: grid of the heading through the waypoint (the "
+                                            "shortest detour's is taken)", unit="rad", file_unit="deg", lo=0.0,
+                                            hi=90.0 * DEG, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -507,6 +536,20 @@ class Scenario:
 
     def replace(self, **changes) -> "Scenario":
         return dataclasses.replace(self, **changes)
+
+    @property
+    def compression_time_s(self) -> float:
+        """The loose -> tight compression time (s): ``[formation] compression_time_s``, or under
+        ``compression_rule = "speed_authority"`` at least the time the slots need to move within
+        the aircraft's speed and deviation authority (:func:`assembly.consensus.compression_time_s`)."""
+        f, g = self.formation, self.guidance
+        if f.compression_rule == "fixed":
+            return float(f.compression_time_s)
+        from assembly.consensus import compression_time_s
+
+        return compression_time_s(f.loose_offsets_m, f.tight_offsets_m, f.compression_time_s, self.speeds.V_min_mps,
+                                  self.speeds.V_max_mps, g.heading_deviation_limit_rad, g.pitch_deviation_limit_rad,
+                                  f.compression_speed_fraction)
 
     def inner_loop_gains(self) -> InnerLoopGains:
         """The inner loop's gains with Table 2's K_psi_phi from ``[gains]`` (its one place)."""

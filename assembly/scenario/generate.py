@@ -9,11 +9,13 @@
   - ``ring``: on a circle round M0, each heading roughly at M0;
   - ``random``: uniform in an annulus round M0, random headings;
 * headings and speeds inside the envelope (speeds in [V_min + 5, V_max - 5] m/s, altitudes
-  within +-``altitude_spread_m`` of the formation's);
+  within +-``altitude_spread_m`` of the formation's); no two starts on straight lines come
+  within ``start_clearance_m`` sooner than ``start_conflict_horizon_s`` (the later aircraft's
+  heading is drawn again from a stream of its own);
 * the assembly geometry sized for N: the formation shape (``v`` by default), the track, the
   start distance (the formation's extent plus ``clearance_m``) and the duration (the longest
-  straight line to a point at V_min, plus the settle, compression and completion times, with
-  a margin).
+  straight line to a point at V_min, plus the compression time the scenario's defaults give
+  for N (docs/model.md §9.4) and the settle, convergence and completion times, with a margin).
 
 Everything not written keeps the documented defaults (README "Scenario files"). The same
 arguments and seed give the same text.
@@ -26,14 +28,16 @@ from dataclasses import dataclass
 import numpy as np
 import tomli_w
 
+from assembly.consensus import compression_time_s
 from assembly.formation import assembly_points
+from assembly.scenario import Formation, GuidanceParams
 from assembly.shapes import SHAPES, formation_offsets
 
 __all__ = ["LAYOUTS", "GeneratorParams", "generate"]
 
 LAYOUTS = ("paper_like", "ring", "random")
 MIN_START_SPACING_M = 600.0  # four times the default collision radius z_min = 150 m
-SETTLE_AND_FORM_S = 450.0  # after the last arrival: settling, compression (120 s), along-track convergence, hold
+SETTLE_AND_FORM_S = 330.0  # after the last arrival, besides the compression: settling, convergence, hold
 _MAX_DRAWS = 20000
 
 
@@ -50,6 +54,50 @@ class GeneratorParams:
     tight_vertical_step_m: float = 100.0
     V_min_mps: float = 130.0
     V_max_mps: float = 170.0
+    start_clearance_m: float = 300.0  # no two starts on straight lines come closer than this (2 z_min), m
+    start_conflict_horizon_s: float = 12.0  # ... sooner than this (twice the loader's default 6 s), s
+
+
+def _behind(k: int, n: int) -> bool:
+    """paper_like: aircraft k (0-based) starts behind the formation (the first 3/5 of the fleet)."""
+    return k < math.ceil(0.6 * n)
+
+
+def _heading(rng, layout: str, k: int, n: int, xy, m0) -> float:
+    """A start heading of the layout (rad): at M0 +-30 deg (ring), any (random), north or south +-60 deg."""
+    if layout == "ring":
+        return math.atan2(m0[1] - xy[1], m0[0] - xy[0]) + rng.uniform(-math.pi / 6, math.pi / 6)
+    if layout == "random":
+        return rng.uniform(-math.pi, math.pi)
+    return rng.uniform(-math.pi / 3, math.pi / 3) + (0.0 if _behind(k, n) else math.pi)
+
+
+def _first_start_conflict(pos, yaw, speed, horizon_s: float, distance_m: float):
+    """The first pair (i < j) whose level straight-line motions at the start come within ``distance_m``
+    sooner than ``horizon_s``, or None (the rule the scenario loader applies with z_min and
+    ``[aircraft] start_conflict_horizon_s``)."""
+    n = len(yaw)
+    v = np.stack([speed * np.cos(yaw), speed * np.sin(yaw)], axis=1)
+    r = pos[None, :, :2] - pos[:, None, :2]
+    dv = v[None, :, :] - v[:, None, :]
+    vv = np.einsum("ijk,ijk->ij", dv, dv)
+    tc = np.clip(-np.einsum("ijk,ijk->ij", r, dv) / np.where(vv > 0.0, vv, 1.0), 0.0, horizon_s)
+    dc = np.hypot(*(r + dv * tc[..., None]).transpose(2, 0, 1)) + np.eye(n) * 1e18
+    bad = np.argwhere(np.triu(dc < distance_m, 1))
+    return None if bad.size == 0 else (int(bad[0, 0]), int(bad[0, 1]))
+
+
+def _separate_starts(rng, layout, m0, pos, yaw, speed, p: GeneratorParams):
+    """Redraw the heading of the later aircraft of each pair in conflict at the start (from ``rng``,
+    a stream of its own, so that conflict-free draws are unchanged)."""
+    n = len(yaw)
+    for _ in range(_MAX_DRAWS):
+        pair = _first_start_conflict(pos, yaw, speed, p.start_conflict_horizon_s, p.start_clearance_m)
+        if pair is None:
+            return yaw
+        j = pair[1]
+        yaw[j] = (_heading(rng, layout, j, n, pos[j, :2], m0) + math.pi) % (2.0 * math.pi) - math.pi
+    raise ValueError(f"generate: could not draw start headings free of conflicts on the {layout!r} layout")
 
 
 def _starts(rng, n, layout, m0, extent_m, p: GeneratorParams):
@@ -65,18 +113,15 @@ def _starts(rng, n, layout, m0, extent_m, p: GeneratorParams):
             a = 2.0 * math.pi * (k + rng.uniform(-0.3, 0.3)) / n
             r = r0 + rng.uniform(0.0, 0.3 * p.spread_m)
             xy = m0[:2] + r * np.array([math.cos(a), math.sin(a)])
-            head = math.atan2(m0[1] - xy[1], m0[0] - xy[0]) + rng.uniform(-math.pi / 6, math.pi / 6)
         elif layout == "random":
             a = rng.uniform(-math.pi, math.pi)
             r = r0 + rng.uniform(0.0, p.spread_m)
             xy = m0[:2] + r * np.array([math.cos(a), math.sin(a)])
-            head = rng.uniform(-math.pi, math.pi)
         else:  # paper_like: 3/5 behind (south of) the formation heading north, the rest ahead flying south
-            behind = k < math.ceil(0.6 * n)
-            x = m0[0] + (-1.0 if behind else 1.0) * (r0 + rng.uniform(0.0, p.spread_m))
+            x = m0[0] + (-1.0 if _behind(k, n) else 1.0) * (r0 + rng.uniform(0.0, p.spread_m))
             y = m0[1] + rng.uniform(-1.0, 1.0) * (0.5 * extent_m + p.spread_m)
             xy = np.array([x, y])
-            head = rng.uniform(-math.pi / 3, math.pi / 3) + (0.0 if behind else math.pi)
+        head = _heading(rng, layout, k, n, xy, m0)
         h = p.altitude_m + rng.uniform(-p.altitude_spread_m, p.altitude_spread_m)
         cand = np.array([xy[0], xy[1], h])
         if k and np.min(np.linalg.norm(pos[:k] - cand, axis=1)) < MIN_START_SPACING_M:
@@ -106,7 +151,7 @@ def generate(n: int, layout: str = "paper_like", formation: str = "v", seed: int
     layout : one of :data:`LAYOUTS`
     formation : one of ``assembly.shapes.SHAPES``
     seed : int >= 0, the draws of the layout (and the scenario's own seed)
-    g1 : str, optional, the G1 generator; default "paper" up to 6 aircraft, else "nearest:2"
+    g1 : str, optional, the G1 generator; default "paper" up to 6 aircraft, else "nearest:2+hub"
     params : GeneratorParams
 
     Returns
@@ -129,11 +174,19 @@ def generate(n: int, layout: str = "paper_like", formation: str = "v", seed: int
     extent = float(np.max(np.linalg.norm(pts[:, :2] - m0[:2], axis=1)))
     pos, yaw = _starts(rng, n, layout, m0, extent, params)
     speed = rng.uniform(params.V_min_mps + 5.0, params.V_max_mps - 5.0, n)
+    yaw = _separate_starts(np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(n, LAYOUTS.index(layout),
+                                                                                              1))),
+                           layout, m0, pos, yaw, speed, params)
     far = float(np.max(np.linalg.norm(pos[:, None, :2] - pts[None, :, :2], axis=-1)))
-    # the longest straight line at V_min, its Dubins detour (x1.5), then settle, compression, convergence, hold
-    duration = math.ceil((1.5 * far / params.V_min_mps + SETTLE_AND_FORM_S) / 50.0) * 50.0
-    g1 = g1 or ("paper" if n <= 6 else "nearest:2")
+    # G1: the paper's ring up to 6; beyond, the 2 nearest tight slots and aircraft 1's broadcast,
+    # which keeps lambda_2 of G1 at ~1 for any N (docs/model.md §9.3, assembly.graphs)
+    g1 = g1 or ("paper" if n <= 6 else "nearest:2+hub")
     tight = formation_offsets(formation, n, params.tight_spacing_m, params.tight_vertical_step_m)
+    f, gd = Formation(), GuidanceParams()  # the defaults the file keeps
+    t_c = compression_time_s(loose, tight, f.compression_time_s, params.V_min_mps, params.V_max_mps,
+                             gd.heading_deviation_limit_rad, gd.pitch_deviation_limit_rad, f.compression_speed_fraction)
+    # the longest straight line at V_min, its Dubins detour (x1.5), the compression, then settle, convergence, hold
+    duration = math.ceil((1.5 * far / params.V_min_mps + t_c + SETTLE_AND_FORM_S) / 50.0) * 50.0
     d = np.linalg.norm(tight[:, None] - tight[None], axis=-1) + np.eye(n) * 1e18
     z_max = min(900.0, 0.98 * float(d.min()))
     rows = ",\n".join("  " + _toml([round(float(v), 1) for v in p]) for p in pos)
@@ -146,7 +199,8 @@ def generate(n: int, layout: str = "paper_like", formation: str = "v", seed: int
         f'name = "generated_{layout}_{formation}_n{n}_s{seed}"',
         f'description = "{n} aircraft, {layout} start, {formation} formation (generated, seed {seed})"',
         f"duration_s = {duration:.1f}   # the longest line to a point at V_min (x1.5 for the Dubins detour), "
-        "then SETTLE_AND_FORM_S = 450 s to settle, compress and converge, rounded up to 50 s",
+        f"the compression ({t_c:.0f} s) and SETTLE_AND_FORM_S = {SETTLE_AND_FORM_S:.0f} s to settle and converge, "
+        "rounded up to 50 s",
         f"seed = {int(seed)}",
         "",
         "[aircraft]          # the state when the assembly command is confirmed",
@@ -168,7 +222,8 @@ def generate(n: int, layout: str = "paper_like", formation: str = "v", seed: int
         f"tight_vertical_step_m = {params.tight_vertical_step_m:.1f}",
         "",
         "[topology]",
-        f'g1_edges = "{g1}"   # strongly connected for every N (assembly.graphs)',
+        f'g1_edges = "{g1}"   # strongly connected for every N; "+hub": aircraft 1 broadcasts to all, which '
+        "keeps lambda_2 at ~1 (assembly.graphs)",
         "",
         "[apf]",
         f"z_max_m = {z_max:.1f}   # below the tight formation's nearest spacing ({float(d.min()):.1f} m) and R_c",
