@@ -68,6 +68,7 @@ class PhaseMachine:
         self.n = int(n)
         self.cfg = scenario.phases
         self.formation = scenario.formation
+        self.compression_time_s = scenario.compression_time_s  # docs/model.md §9.4
         self.phase = np.full(self.n, int(Phase.STANDBY))
         self.arrival_time_s = np.full(self.n, np.nan)
         self.phase_start_s = np.full((self.n, len(Phase)), np.nan)
@@ -287,7 +288,7 @@ class PhaseMachine:
             rms = consensus.formation_rms(consensus.to_track(X[m, S.x:S.h + 1], frame),
                                           self.tight_offsets_m[m])
         t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
-        ok = (t - t0 >= f.compression_time_s and rms < self.cfg.complete_position_error_m
+        ok = (t - t0 >= self.compression_time_s and rms < self.cfg.complete_position_error_m
               and spread < self.cfg.complete_speed_spread_mps and t >= self.reform_until_s)
         if ok:
             if self._complete_since_s is None:
