@@ -153,6 +153,11 @@ def base_doc(name: str) -> str:
         "radio": apply_overrides(paper, {**_fault(4, 200.0, "radio"), "scenario.duration_s": 300.0}),
         "engine": apply_overrides(paper, {**_fault(4, 4.0, "engine"), "scenario.duration_s": 40.0}),
     }
+    # a generated ring of 10 (seed 0): three short paths with no detour below L_max (docs/model.md 8.6)
+    from assembly.scenario.generate import generate
+
+    docs["ring10"] = tomllib.loads(generate(10, "ring", "v", 0))
+    docs["authority"] = apply_overrides(paper, {"formation.compression_rule": "speed_authority"})
     for shape in ("echelon", "grid"):
         docs[shape] = apply_overrides(docs["generated"], {"formation.shape": shape})
     return json.dumps(docs[name])
@@ -505,6 +510,11 @@ CHECKS: dict[tuple[str, str], Check] = {
         "guidance",
     ),
     ("formation", "compression_time_s"): Check(60.0, "guidance"),
+    # the paper's 120 s uses 0.64 of the along-track authority: at 0.3 the rule lengthens it
+    ("formation", "compression_rule"): Check(
+        "speed_authority", "guidance", also={"formation.compression_speed_fraction": 0.3}
+    ),
+    ("formation", "compression_speed_fraction"): Check(0.3, "guidance", base="authority"),
     ("formation", "track_point_a_m"): Check([5000.0, 300.0, 3000.0], "guidance"),
     ("formation", "track_point_b_m"): Check([95000.0, 0.0, 4000.0], "guidance"),
     # the generated B lies on the level line along the heading; the tight law reads only the track's
@@ -656,6 +666,15 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("comms", "field_information"): Check("sensed", base="near_comms"),
     ("comms", "sensing_range_m"): Check(500.0, base="near", also={"comms.field_information": "sensed"}),
     ("outputs", "eso_transient_s"): Check(5.0, outputs=("summary",)),
+    # path stretching on the ring of 10: the stretched paths in the events
+    ("dubins", "stretch"): Check("none", outputs=("events",), base="ring10"),
+    ("dubins", "stretch_margin"): Check(0.1, outputs=("events",), base="ring10"),
+    ("dubins", "stretch_grid_step_m"): Check(700.0, outputs=("events",), base="ring10"),
+    ("dubins", "stretch_heading_step_deg"): Check(30.0, outputs=("events",), base="ring10"),
+    ("dubins", "stretch_max_raise"): Check(0.1, outputs=("events",), base="ring10"),
+    ("dubins", "stretch_raise_step"): Check(0.1, outputs=("events",), base="ring10"),
+    ("dubins", "stretch_shortlist"): Check(1, outputs=("events",), base="ring10"),
+    ("dubins", "stretch_tolerance_m"): Check(50.0, outputs=("events",), base="ring10"),
     # losing an aircraft (U4 lost at 4 s, in the tight phase at 170 s, silent at 200 s, engine out at 4 s)
     ("loss", "heartbeat_period_s"): Check(0.3, outputs=("events", "summary"), base="lost_early"),
     ("loss", "heartbeat_timeout_s"): Check(3.0, outputs=("events", "summary"), base="lost_early"),
