@@ -509,12 +509,15 @@ def test_sweep_statistics_and_heat_map_hold_the_rate_of_each_cell(tmp_path):
     )
     fig = figure_sweep(st, ["a", "b"])
     for k, v in enumerate(("a", "b")):
-        grid = fig.axes[2 * k].images[0].get_array()  # panels a, colorbar, b, colorbar
+        grid = fig.axes[2 * k].images[0].get_array()  # collision rate: panels a, colorbar, b, colorbar
+        sep = fig.axes[2 * (4 + k)].images[0].get_array()  # the third row: the smallest separation
         for c in st["sweep"]["cells"]:
             i = [0.1, 0.2].index(c["values"]["gains.K_V"])
             j = [0.05, 0.1, 0.2].index(c["values"]["gains.K_x"])
             want = sum(collides(p) for p in plan if p.cell == c["cell"] and p.variant == v) / 3
             assert c["variants"][v]["collision"]["rate"] == want == grid[i, j]
+            smallest = min(100.0 if collides(p) else 400.0 for p in plan if p.cell == c["cell"] and p.variant == v)
+            assert sep[i, j] == smallest
     assert columns_of(spec)[:6] == ["run", "draw", "cell", "gains.K_V", "gains.K_x", "variant"]
     write_report(tmp_path, spec, rows, st)
     report = (tmp_path / "report.md").read_text()

@@ -9,8 +9,9 @@ Figures (``OUT/figures/``), each built by a ``figure_*`` function that returns a
   (one panel per aircraft or axis), z_min marked;
 * ``variants.png`` (two or more variants): collision and completion rates with their 95 %
   intervals and the minimum separation per variant, side by side;
-* ``sweep.png`` (a sweep): the collision rate per cell (a line with intervals over one
-  key, a heat map over two), per variant.
+* ``sweep.png`` (a sweep): over one key, the collision rate per cell (a line with
+  intervals); over two, heat maps of the collision and completion rates, the smallest
+  separation and the median time to complete, per variant.
 
 The report lists the statistics of ``campaign.json``, the worst runs (smallest minimum
 separation) and every run that raised, each with the command that replays it.
@@ -190,7 +191,9 @@ def figure_variants(
 
 
 def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
-    """Collision rate over the sweep: a line with 95 % intervals (one key) or a heat map (two)."""
+    """The sweep: the collision rate as a line with 95 % intervals (one key), or heat maps (two keys)
+    of the collision and completion rates, the smallest separation and the median time to
+    complete (:data:`SWEEP_MAPS`, one row each, one column per variant)."""
     sweep = statistics["sweep"]
     keys, cells = sweep["keys"], sweep["cells"]
     if len(keys) == 1:
@@ -221,36 +224,48 @@ def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
     v1 = [c["values"][keys[1]] for c in cells]
     rows_v = list(dict.fromkeys(v0))
     cols_v = list(dict.fromkeys(v1))
-    fig = Figure(figsize=(4.6 * len(variants), 4))
-    for k, v in enumerate(variants):
-        ax = fig.add_subplot(1, len(variants), k + 1)
-        grid = np.full((len(rows_v), len(cols_v)), np.nan)
-        for c in cells:
-            rate = c["variants"][v]["collision"]["rate"]
-            grid[rows_v.index(c["values"][keys[0]]), cols_v.index(c["values"][keys[1]])] = (
-                np.nan if rate is None else rate
-            )
-        im = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="viridis", aspect="auto")
-        for i in range(len(rows_v)):
-            for j in range(len(cols_v)):
-                if np.isfinite(grid[i, j]):
-                    ax.text(
-                        j,
-                        i,
-                        f"{grid[i, j]:.2f}",
-                        ha="center",
-                        va="center",
-                        fontsize=8,
-                        color="w" if grid[i, j] < 0.5 else "k",
-                    )
-        ax.set_xticks(range(len(cols_v)), [str(x) for x in cols_v])
-        ax.set_yticks(range(len(rows_v)), [str(x) for x in rows_v])
-        ax.set_xlabel(keys[1])
-        ax.set_ylabel(keys[0])
-        ax.set_title(f"collision rate, {v}", fontsize=9)
-        fig.colorbar(im, ax=ax, fraction=0.046)
+    fig = Figure(figsize=(4.6 * len(variants), 3.6 * len(SWEEP_MAPS)))
+    for m, (label, value, fixed_range, fmt) in enumerate(SWEEP_MAPS):
+        for k, v in enumerate(variants):
+            ax = fig.add_subplot(len(SWEEP_MAPS), len(variants), m * len(variants) + k + 1)
+            grid = np.full((len(rows_v), len(cols_v)), np.nan)
+            for c in cells:
+                x = value(c["variants"][v])
+                grid[rows_v.index(c["values"][keys[0]]), cols_v.index(c["values"][keys[1]])] = (
+                    np.nan if x is None else x
+                )
+            finite = grid[np.isfinite(grid)]
+            vmin, vmax = fixed_range if fixed_range else (
+                (finite.min(), finite.max()) if finite.size else (0.0, 1.0))
+            im = ax.imshow(grid, origin="lower", vmin=vmin, vmax=vmax, cmap="viridis", aspect="auto")
+            mid = 0.5 * (vmin + vmax)
+            for i in range(len(rows_v)):
+                for j in range(len(cols_v)):
+                    if np.isfinite(grid[i, j]):
+                        ax.text(j, i, fmt.format(grid[i, j]), ha="center", va="center", fontsize=8,
+                                color="w" if grid[i, j] < mid else "k")
+            ax.set_xticks(range(len(cols_v)), [str(x) for x in cols_v])
+            ax.set_yticks(range(len(rows_v)), [str(x) for x in rows_v])
+            ax.set_xlabel(keys[1])
+            ax.set_ylabel(keys[0])
+            ax.set_title(f"{label}, {v}", fontsize=9)
+            fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()
     return fig
+
+
+def _stat(name: str, q: str):
+    return lambda g: (g.get(name) or {}).get(q)
+
+
+# The heat maps of a two-key sweep, one row each: (title, value of a cell x variant, colour range
+# or None for the data's own, label format). The rates on [0, 1]; the others on their range.
+SWEEP_MAPS = (
+    ("collision rate", lambda g: g["collision"]["rate"], (0.0, 1.0), "{:.2f}"),
+    ("completion rate", lambda g: g["completion"]["rate"], (0.0, 1.0), "{:.2f}"),
+    ("min separation: min (m)", _stat("min_separation_m", "min"), None, "{:.0f}"),
+    ("time to complete: median (s)", _stat("time_to_complete_s", "median"), None, "{:.0f}"),
+)
 
 
 def worst_runs(rows: Sequence[Mapping], n: int = N_WORST) -> list[Mapping]:
