@@ -523,3 +523,22 @@ def test_sweep_statistics_and_heat_map_hold_the_rate_of_each_cell(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "## Sweep" in report and (tmp_path / "figures" / "sweep.png").is_file()
     assert report.count("| gains.K_V = ") == 12  # 6 cells x 2 variants
+
+
+def test_a_heat_map_over_a_vector_valued_key():
+    """A swept vector (a steady wind) labels its column; each cell lands where its values say."""
+    from assembly.campaign.report import figure_sweep
+
+    winds = [[0.0, 0.0, 0.0], [0.0, 10.0, 0.0]]
+    cells = []
+    for i, sev in enumerate(("none", "light")):
+        for j, w in enumerate(winds):
+            rate = 0.25 * (2 * i + j)
+            cells.append({"values": {"wind.severity": sev, "wind.steady_wind_mps": w}, "variants": {"base": {
+                "collision": {"rate": rate}, "completion": {"rate": 1.0 - rate},
+                "min_separation_m": {"min": 100.0 * (i + 1) + j}, "time_to_complete_s": {"median": 300.0 + j}}}})
+    fig = figure_sweep({"sweep": {"keys": ["wind.severity", "wind.steady_wind_mps"], "cells": cells}}, ["base"])
+    collision, sep = fig.axes[0].images[0].get_array(), fig.axes[4].images[0].get_array()
+    assert collision.tolist() == [[0.0, 0.25], [0.5, 0.75]]
+    assert sep.tolist() == [[100.0, 101.0], [200.0, 201.0]]
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["[0.0, 0.0, 0.0]", "[0.0, 10.0, 0.0]"]

@@ -220,8 +220,8 @@ def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         return fig
-    v0 = [c["values"][keys[0]] for c in cells]
-    v1 = [c["values"][keys[1]] for c in cells]
+    v0 = [_hashable(c["values"][keys[0]]) for c in cells]  # a swept value may be a vector
+    v1 = [_hashable(c["values"][keys[1]]) for c in cells]
     rows_v = list(dict.fromkeys(v0))
     cols_v = list(dict.fromkeys(v1))
     fig = Figure(figsize=(4.6 * len(variants), 3.6 * len(SWEEP_MAPS)))
@@ -231,7 +231,7 @@ def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
             grid = np.full((len(rows_v), len(cols_v)), np.nan)
             for c in cells:
                 x = value(c["variants"][v])
-                grid[rows_v.index(c["values"][keys[0]]), cols_v.index(c["values"][keys[1]])] = (
+                grid[rows_v.index(_hashable(c["values"][keys[0]])), cols_v.index(_hashable(c["values"][keys[1]]))] = (
                     np.nan if x is None else x
                 )
             finite = grid[np.isfinite(grid)]
@@ -244,14 +244,23 @@ def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
                     if np.isfinite(grid[i, j]):
                         ax.text(j, i, fmt.format(grid[i, j]), ha="center", va="center", fontsize=8,
                                 color="w" if grid[i, j] < mid else "k")
-            ax.set_xticks(range(len(cols_v)), [str(x) for x in cols_v])
-            ax.set_yticks(range(len(rows_v)), [str(x) for x in rows_v])
+            ax.set_xticks(range(len(cols_v)), [_label(x) for x in cols_v])
+            ax.set_yticks(range(len(rows_v)), [_label(x) for x in rows_v])
             ax.set_xlabel(keys[1])
             ax.set_ylabel(keys[0])
             ax.set_title(f"{label}, {v}", fontsize=9)
             fig.colorbar(im, ax=ax, fraction=0.046)
     fig.tight_layout()
     return fig
+
+
+def _hashable(value):
+    """A swept value as a dictionary key: lists (a vector such as a steady wind) as tuples."""
+    return tuple(_hashable(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
+def _label(value) -> str:
+    return "[" + ", ".join(_label(v) for v in value) + "]" if isinstance(value, tuple) else str(value)
 
 
 def _stat(name: str, q: str):
