@@ -13,7 +13,9 @@ the wall time of the measured run (from the mission's start to the end of its lo
 the real-time factor, and the process's peak resident memory. The cost of flying is separated
 from the start-up (the allocation and the path planning, at the assembly command) by a run of
 half the length: the marginal cost per simulated second is (wall(D) - wall(D/2)) / (D/2),
-given per aircraft, and the start-up is what remains of wall(D). The allocation (N^2 Dubins paths) and the path stretching are part of the
+given per aircraft and guidance step (10 Hz: one step of guidance, 4 of the inner loop and
+12 of the FDM), and the start-up is what remains of wall(D); the allocation's own time (the
+mission's call of :func:`assembly.allocation.allocate`) is given too. The allocation (N^2 Dubins paths) and the path stretching are part of the
 run, as in a user's run.
 
 ``--memory-n`` adds one run of that size and length with its record kept (the memory a
@@ -43,7 +45,18 @@ def measure(n: int, fdm: str, duration_s: float, warmup_s: float) -> dict:
     from assembly.scenario import scenario_from_document
     from assembly.scenario.generate import generate
 
+    import assembly.mission as mission_module
+
     sc = scenario_from_document(tomllib.loads(generate(n, "paper_like", "v", 0)), Path(f"bench_n{n}.toml"))
+    allocate, allocation_s = mission_module.allocate, []
+
+    def timed_allocate(*args, **kwargs):  # the mission's own call, timed (the N^2 paths and the matching)
+        t0 = time.perf_counter()
+        out = allocate(*args, **kwargs)
+        allocation_s.append(time.perf_counter() - t0)
+        return out
+
+    mission_module.allocate = timed_allocate
 
     def fly(d):
         m = Mission(sc, MissionOptions(fdm=fdm, duration_s=d, seed=sc.seed, plots=False))
@@ -61,7 +74,8 @@ def measure(n: int, fdm: str, duration_s: float, warmup_s: float) -> dict:
     record_mb = sum(getattr(rec, a).nbytes for a in ("X", "controls", "cmd") if hasattr(rec, a)) / 2**20
     return {"n": n, "fdm": fdm, "sim_s": sim, "wall_s": wall, "cpu_s": cpu, "realtime_factor": sim / wall,
             "us_per_aircraft_s": 1e6 * marginal / n, "marginal_realtime_factor": 1.0 / marginal,
-            "startup_s": wall - marginal * sim, "status": s["status"],
+            "startup_s": wall - marginal * sim, "allocation_s": allocation_s[-1] if allocation_s else None,
+            "us_per_aircraft_step": 1e6 * marginal / (n * sc.rates.guidance_hz), "status": s["status"],
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             "record_mb": record_mb}
 
@@ -75,13 +89,14 @@ def _child(n: int, fdm: str, duration_s: float, warmup_s: float) -> dict:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| backend | N | simulated (s) | wall (s) | real-time factor | start-up (s) | flying: real-time "
-             "factor | flying: µs per aircraft per simulated s | peak memory (MB) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| backend | N | simulated (s) | wall (s) | real-time factor | start-up (s) | of it, allocation (s) "
+             "| flying: real-time factor | flying: µs per aircraft-step (10 Hz guidance step) | peak memory (MB) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        alloc = "-" if r["allocation_s"] is None else f"{r['allocation_s']:.2f}"
         lines.append(f"| {r['fdm']} | {r['n']} | {r['sim_s']:.0f} | {r['wall_s']:.1f} | {r['realtime_factor']:.1f} "
-                     f"| {r['startup_s']:.1f} | {r['marginal_realtime_factor']:.1f} | {r['us_per_aircraft_s']:.0f} "
-                     f"| {r['peak_rss_mb']:.0f} |")
+                     f"| {r['startup_s']:.1f} | {alloc} | {r['marginal_realtime_factor']:.1f} "
+                     f"| {r['us_per_aircraft_step']:.0f} | {r['peak_rss_mb']:.0f} |")
     return "\n".join(lines)
 
 
