@@ -189,13 +189,16 @@ def _main(args) -> int:
     except (ScenarioError, UsageError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    mission = Mission(scenario, options)
-    progress = None if args.quiet else ProgressBar(options.duration_s)
-    try:
-        summary = mission.run(out_dir, progress=progress)
-    finally:
-        if progress is not None:
-            progress.close()
+    from simbase.compile_notice import compile_notice
+
+    with compile_notice():  # one line if numba compiles kernels (a fresh checkout's first run)
+        mission = Mission(scenario, options)
+        progress = None if args.quiet else ProgressBar(options.duration_s)
+        try:
+            summary = mission.run(out_dir, progress=progress)
+        finally:
+            if progress is not None:
+                progress.close()
     if summary.get("traceback"):
         print(summary["traceback"], file=sys.stderr, end="")
     if not args.quiet:

@@ -1,0 +1,63 @@
+"""One line on the terminal when numba compiles kernels: the first run of a fresh checkout.
+
+The project's kernels are ``numba.njit(cache=True)``: the first call in a checkout compiles
+them into ``__pycache__`` (tens of seconds in all), every later run loads them. Without a
+word, that first run looks stalled. :func:`compile_notice` listens to numba's
+``"numba:compile"`` event (``numba.core.event``), which fires when a function is compiled and
+not when it is loaded from the cache, and writes :data:`MESSAGE` once, at the first compilation.
+"""
+from __future__ import annotations
+
+import sys
+from contextlib import contextmanager
+from typing import Callable, Iterator, TextIO
+
+from numba.core import event
+
+__all__ = ["MESSAGE", "CompileNotice", "compile_notice"]
+
+MESSAGE = "compiling kernels (first run only: numba caches them in __pycache__)"
+
+
+class CompileNotice(event.Listener):
+    """A numba event listener that calls ``write(MESSAGE)`` at the first compilation only.
+
+    Attributes
+    ----------
+    compilations : int, the compilations seen (each function and type signature is one)
+    """
+
+    def __init__(self, write: Callable[[str], None]):
+        self._write = write
+        self.compilations = 0
+
+    def on_start(self, ev) -> None:
+        if self.compilations == 0:
+            self._write(MESSAGE)
+        self.compilations += 1
+
+    def on_end(self, ev) -> None:
+        pass
+
+
+def _tqdm_write(stream: TextIO) -> Callable[[str], None]:
+    from tqdm import tqdm
+
+    return lambda text: tqdm.write(text, file=stream)  # above a progress bar, if one is shown
+
+
+@contextmanager
+def compile_notice(stream: TextIO | None = None) -> Iterator[CompileNotice]:
+    """Within the block, the first numba compilation writes one line to ``stream`` (stderr).
+
+    Parameters
+    ----------
+    stream : text stream, optional, default ``sys.stderr``
+
+    Yields
+    ------
+    CompileNotice : its ``compilations`` count is readable after the block
+    """
+    listener = CompileNotice(_tqdm_write(sys.stderr if stream is None else stream))
+    with event.install_listener("numba:compile", listener):
+        yield listener
