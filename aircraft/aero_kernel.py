@@ -14,15 +14,58 @@ import math
 
 import numba
 
-from aircraft.atmosphere import (EARTH_RADIUS_M, G0_MPS2, GAMMA_AIR, LAPSE_KPM, P0_PA, R_AIR_JKGK,
-                                 T0_K, TROPOPAUSE_M)
-from aircraft.packed_params import (I_AREA, I_CD_BETA, I_CD_DE, I_CD_K, I_CHORD, I_CL_DE, I_CL_Q,
-                                    I_CLL_BETA, I_CLL_DA, I_CLL_DA_MACH, I_CLL_DR, I_CLL_P, I_CLL_R,
-                                    I_CM0, I_CM_ALPHA, I_CM_DE, I_CM_DE_MACH, I_CM_Q, I_CN_BETA,
-                                    I_CN_DA, I_CN_DR, I_CN_P, I_CN_R, I_CY_BETA, I_CY_DA, I_CY_DR,
-                                    I_CY_P, I_CY_R, I_K_DRAG, I_K_LIFT, I_K_PITCH, I_K_ROLL,
-                                    I_K_SIDE, I_K_YAW, I_N_ALPHA, I_OFF_ALPHA, I_OFF_CD0, I_OFF_CL,
-                                    I_RA, I_SPAN)
+from aircraft.atmosphere import (
+    EARTH_RADIUS_M,
+    G0_MPS2,
+    GAMMA_AIR,
+    LAPSE_KPM,
+    P0_PA,
+    R_AIR_JKGK,
+    T0_K,
+    TROPOPAUSE_M,
+)
+from aircraft.packed_params import (
+    I_AREA,
+    I_CD_BETA,
+    I_CD_DE,
+    I_CD_K,
+    I_CHORD,
+    I_CL_DE,
+    I_CL_Q,
+    I_CLL_BETA,
+    I_CLL_DA,
+    I_CLL_DA_MACH,
+    I_CLL_DR,
+    I_CLL_P,
+    I_CLL_R,
+    I_CM0,
+    I_CM_ALPHA,
+    I_CM_DE,
+    I_CM_DE_MACH,
+    I_CM_Q,
+    I_CN_BETA,
+    I_CN_DA,
+    I_CN_DR,
+    I_CN_P,
+    I_CN_R,
+    I_CY_BETA,
+    I_CY_DA,
+    I_CY_DR,
+    I_CY_P,
+    I_CY_R,
+    I_K_DRAG,
+    I_K_LIFT,
+    I_K_PITCH,
+    I_K_ROLL,
+    I_K_SIDE,
+    I_K_YAW,
+    I_N_ALPHA,
+    I_OFF_ALPHA,
+    I_OFF_CD0,
+    I_OFF_CL,
+    I_RA,
+    I_SPAN,
+)
 
 # Same expression as in atmosphere.isa, so the same double.
 _ISA_EXPONENT = -G0_MPS2 / (LAPSE_KPM * R_AIR_JKGK)

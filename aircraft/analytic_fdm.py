@@ -21,11 +21,9 @@ composition of the numpy pieces otherwise. The pairs agree to rounding
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import Mapping, NamedTuple
 
 import numpy as np
-
-from typing import NamedTuple
 
 from aircraft import analytic_fdm_kernel as fk
 from aircraft.aero import aero_scale_vector

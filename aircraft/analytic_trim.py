@@ -13,7 +13,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from aircraft.dynamics import GRAVITY_MPS2, derivatives
-from aircraft.engine import thrust_limits_n, throttle_for_thrust
+from aircraft.engine import throttle_for_thrust, thrust_limits_n
 from aircraft.fdm import TrimError
 from aircraft.params import AircraftParams
 from aircraft.state import N_STATE, S

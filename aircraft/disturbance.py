@@ -15,16 +15,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-
-from typing import Any
 
 from aircraft.aero import AERO_AXES
 from aircraft.state import RATES, S
 from simbase.layout import Layout
-from simbase.units import DEG_TO_RAD
 from simbase.schema import FieldError, Section, param
+from simbase.units import DEG_TO_RAD
 
 W1_AMPLITUDE_RPS = 2.0 * DEG_TO_RAD  # Section 4: 2 pi/180
 W1_OMEGA_RPS = 1.5  # Section 4: sin(1.5 t)

@@ -15,8 +15,7 @@ import numba
 import numpy as np
 
 from aircraft import disturbance as dist_mod
-from aircraft.disturbance import (D_K_W1, D_SENSOR_AMP, D_SENSOR_OMEGA, D_SENSOR_PHASE, D_W1_AMP,
-                                  D_W1_OMEGA)
+from aircraft.disturbance import D_K_W1, D_SENSOR_AMP, D_SENSOR_OMEGA, D_SENSOR_PHASE, D_W1_AMP, D_W1_OMEGA
 from aircraft.state import COL_P, COL_PHI, COL_Q, COL_R, COL_THETA, N_STATE, check_fleet_state
 
 

@@ -26,12 +26,45 @@ import numba
 from aircraft.aero_kernel import aero_one
 from aircraft.dynamics import GRAVITY_MPS2
 from aircraft.engine_kernel import thrust_limits_n_kernel
-from aircraft.packed_params import (I_AREA, I_C, I_CHORD, I_CL_DE, I_CLL_DA, I_CLL_DA_MACH, I_CLL_DR,
-                                    I_CM_ADOT, I_CM_DE, I_CM_DE_MACH, I_CN_DA, I_CN_DR, I_CY_DA,
-                                    I_CY_DR, I_K_LIFT, I_K_PITCH, I_K_ROLL, I_K_SIDE, I_K_YAW, I_MASS,
-                                    I_RA, I_RT, I_SPAN)
-from aircraft.state import (COL_ALPHA, COL_BETA, COL_H, COL_P, COL_PHI, COL_PSI, COL_Q, COL_R,
-                            COL_THETA, COL_V, COL_X, COL_Y)
+from aircraft.packed_params import (
+    I_AREA,
+    I_C,
+    I_CHORD,
+    I_CL_DE,
+    I_CLL_DA,
+    I_CLL_DA_MACH,
+    I_CLL_DR,
+    I_CM_ADOT,
+    I_CM_DE,
+    I_CM_DE_MACH,
+    I_CN_DA,
+    I_CN_DR,
+    I_CY_DA,
+    I_CY_DR,
+    I_K_LIFT,
+    I_K_PITCH,
+    I_K_ROLL,
+    I_K_SIDE,
+    I_K_YAW,
+    I_MASS,
+    I_RA,
+    I_RT,
+    I_SPAN,
+)
+from aircraft.state import (
+    COL_ALPHA,
+    COL_BETA,
+    COL_H,
+    COL_P,
+    COL_PHI,
+    COL_PSI,
+    COL_Q,
+    COL_R,
+    COL_THETA,
+    COL_V,
+    COL_X,
+    COL_Y,
+)
 
 
 @numba.njit(cache=True)

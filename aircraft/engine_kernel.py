@@ -10,8 +10,17 @@ from __future__ import annotations
 
 import numba
 
-from aircraft.packed_params import (I_N_ALT, I_N_SPD, I_N_THR, I_OFF_ALT, I_OFF_SPD, I_OFF_THR,
-                                    I_OFF_THRUST, I_THR_MAX, I_THR_MIN)
+from aircraft.packed_params import (
+    I_N_ALT,
+    I_N_SPD,
+    I_N_THR,
+    I_OFF_ALT,
+    I_OFF_SPD,
+    I_OFF_THR,
+    I_OFF_THRUST,
+    I_THR_MAX,
+    I_THR_MIN,
+)
 from simbase.angles import clip_scalar
 
 

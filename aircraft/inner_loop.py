@@ -27,12 +27,32 @@ from aircraft import speed as spd
 from aircraft.dynamics import model_terms
 from aircraft.dynamics_kernel import model_terms_kernel
 from aircraft.engine import throttle_for_thrust
-from aircraft.eso import Z3, Z4
 from aircraft.engine_kernel import throttle_for_thrust_kernel, throttle_one
+from aircraft.eso import Z3, Z4
 from aircraft.packed_params import pack_params
-from aircraft.state import (ATTITUDE, COL_AILERON, COL_ALPHA, COL_BETA, COL_ELEVATOR, COL_H, COL_P,
-                            COL_PHI, COL_PSI, COL_Q, COL_R, COL_RUDDER, COL_THETA, COL_THROTTLE, COL_V,
-                            RATES, SURFACES, C, S, check_dt, check_fleet_state)
+from aircraft.state import (
+    ATTITUDE,
+    COL_AILERON,
+    COL_ALPHA,
+    COL_BETA,
+    COL_ELEVATOR,
+    COL_H,
+    COL_P,
+    COL_PHI,
+    COL_PSI,
+    COL_Q,
+    COL_R,
+    COL_RUDDER,
+    COL_THETA,
+    COL_THROTTLE,
+    COL_V,
+    RATES,
+    SURFACES,
+    C,
+    S,
+    check_dt,
+    check_fleet_state,
+)
 from simbase.angles import clip_scalar, wrap_pi_scalar
 from simbase.layout import Layout
 from simbase.schema import Section, param

@@ -7,17 +7,15 @@ summarises it and writes ``inner_loop.csv``, ``summary.json`` and the paper's Fi
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 from aircraft import attitude as att
 from aircraft import eso as eso_mod
-from simbase.files import atomic_write_bytes
 from aircraft.inner_loop import F_RATE, F_THRUST, F_TRAVEL, N_FLAGS, InnerLoop, InnerLoopGains
 from aircraft.state import ATTITUDE, RATES, S
 from simbase.angles import wrap_pi
+from simbase.files import atomic_write_bytes
 from simbase.units import DEG_TO_RAD
-
 
 TRIM_SPEED_MPS = 150.0  # the check run is trimmed at 150 m/s, 3000 m (Section 4)
 TRIM_ALTITUDE_M = 3000.0

@@ -34,8 +34,6 @@ import numba
 import numpy as np
 
 from aircraft.fdm import FDMError, TrimError
-from simbase.angles import wrap_pi, wrap_pi_scalar
-from simbase.geodesy import LocalFrame
 from aircraft.jsbsim_model import (
     CMD_PROPERTY,
     DISTURBANCE_MOMENTS,
@@ -47,10 +45,19 @@ from aircraft.jsbsim_model import (
     disturbance_property,
     surface_limits,
 )
-from aircraft.state import (COL_ALPHA, COL_H, COL_PSI, COL_Y, N_CONTROL, N_STATE, C, S,
-                            check_dt)
-from simbase.units import (DEG_TO_RAD, FT_TO_M, LBF_TO_N, LBFFT_TO_NM, M_TO_FT, RAD_TO_DEG,
-                            SLUG_TO_KG, SLUGFT2_TO_KGM2)
+from aircraft.state import COL_ALPHA, COL_H, COL_PSI, COL_Y, N_CONTROL, N_STATE, C, S, check_dt
+from simbase.angles import wrap_pi, wrap_pi_scalar
+from simbase.geodesy import LocalFrame
+from simbase.units import (
+    DEG_TO_RAD,
+    FT_TO_M,
+    LBF_TO_N,
+    LBFFT_TO_NM,
+    M_TO_FT,
+    RAD_TO_DEG,
+    SLUG_TO_KG,
+    SLUGFT2_TO_KGM2,
+)
 
 SUPPORTED_AIRCRAFT: tuple[str, ...] = ("A4",)
 AERO_SCALE_AXES: tuple[str, ...] = tuple(SCALE_PROPERTY)  # drag, side, lift, roll, pitch, yaw

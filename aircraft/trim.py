@@ -19,10 +19,16 @@ from pathlib import Path
 import numpy as np
 
 from aircraft.fdm import FDMError, make_fdm
-from simbase.files import atomic_write
-from aircraft.linearize import (MODE_NAMES, ModeIdentificationError, fg_linearization,
-                                jacobians, mode_eigenvalues, modes_of)
+from aircraft.linearize import (
+    MODE_NAMES,
+    ModeIdentificationError,
+    fg_linearization,
+    jacobians,
+    mode_eigenvalues,
+    modes_of,
+)
 from aircraft.state import C, S
+from simbase.files import atomic_write
 from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 
 FDM_KINDS: tuple[str, ...] = ("analytic", "jsbsim")

@@ -26,10 +26,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from simbase.geodesy import LocalFrame
 from aircraft import N_STATE, S
-from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 from simbase.files import atomic_write_text
+from simbase.geodesy import LocalFrame
+from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 
 REMOVAL_EVENTS = ("Destroyed", "LeftArea")  # the ACMI events that end an object here
 MAX_RATE_HZ = 10.0  # Tacview interpolates between frames; 10 Hz keeps files small

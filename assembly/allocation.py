@@ -52,16 +52,15 @@ Indices: aircraft and points are 0-based inside arrays; ``fixed`` and every mess
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from assembly.assignment import GreedyOrder, bottleneck_assignment, min_sum_assignment
-from simbase.schema import FieldError, Section, param
 from assembly.crossings import Polyline, boxes_overlap, crossing_at, first_crossing, polyline
 from assembly.dubins import Crossing, DubinsPath, path_crossings
 from assembly.dubins_table import dubins_table
+from simbase.schema import FieldError, Section, param
 
 __all__ = ["allocate", "SIGN_ZERO", "SIGN_TOL_M", "CROSSING_STEP_M", "MAX_CHANGES_LISTED", "OUTCOMES", "AllocationParams",
            "sign_map", "matching_degree", "PathTable", "AllocationResult", "allocate_paper",

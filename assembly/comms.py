@@ -47,9 +47,9 @@ import numba
 import numpy as np
 
 from aircraft import N_STATE, S, check_dt, check_fleet_state
-from simbase.schema import FieldError, Section, param
 from assembly.consensus import wrap_pi
 from assembly.philox import philox_uniforms, philox_uniforms_kernel, stream_keys
+from simbase.schema import FieldError, Section, param
 
 __all__ = [
     "LOSS_MODELS", "STALE_POLICIES", "CommsParams", "range_loss_probability", "velocity", "velocity_kernel",

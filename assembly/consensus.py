@@ -31,7 +31,8 @@ import numpy as np
 
 from aircraft import S
 from simbase.angles import clip_scalar as _clip
-from simbase.angles import wrap_pi, wrap_pi_scalar as _wrap
+from simbase.angles import wrap_pi
+from simbase.angles import wrap_pi_scalar as _wrap
 
 __all__ = [
     "wrap_pi", "laplacian_apply", "angle_laplacian_apply", "reference_speed", "accompany_speed",

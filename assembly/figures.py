@@ -26,8 +26,8 @@ from matplotlib.figure import Figure
 from scipy.special import expit
 
 from aircraft import N_STATE, S
-from simbase.units import RAD_TO_DEG
 from simbase.files import atomic_write_bytes
+from simbase.units import RAD_TO_DEG
 
 DPI = 110
 HIGHLIGHT_PAIR = (2, 3)  # Section 4: the close encounter of aircraft 2 and 3

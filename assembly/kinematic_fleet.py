@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aircraft import bank_reference
-from aircraft import N_STATE, S
+from aircraft import N_STATE, S, bank_reference
 from simbase.units import DEG_TO_RAD, G0_MPS2
 
 

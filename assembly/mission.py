@@ -27,27 +27,33 @@ from typing import Callable
 
 import numpy as np
 
-from aircraft import DisturbanceConfig
-from aircraft import DisturbanceInjector
-from aircraft import euler_rate_matrix
-from aircraft import FDMError, TrimError, make_fdm
-from aircraft import InnerLoop
-from aircraft import WindField, load_aircraft
-from aircraft import ATTITUDE, RATES, S
-from simbase.angles import wrap_pi
+from aircraft import (
+    ATTITUDE,
+    RATES,
+    DisturbanceConfig,
+    DisturbanceInjector,
+    FDMError,
+    InnerLoop,
+    S,
+    TrimError,
+    WindField,
+    euler_rate_matrix,
+    load_aircraft,
+    make_fdm,
+)
 from assembly import apf, consensus, topology
 from assembly.allocation import allocate
+from assembly.comms import Network
 from assembly.dubins import planning_radius_m
 from assembly.formation import assembly_points
 from assembly.ground_station import GroundStation
-from assembly.comms import Network
 from assembly.guidance import FleetGuidance
-from assembly.phases import Phase
 from assembly.mission_outputs import DeferredInterrupt, write_outputs
+from assembly.phases import Phase
 from assembly.recorder import GrowingArray, Recorder
 from assembly.scenario import MAX_DURATION_S, Scenario
 from assembly.stretch import stretch_paths
-
+from simbase.angles import wrap_pi
 
 
 @dataclass(frozen=True)

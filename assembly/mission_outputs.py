@@ -51,8 +51,8 @@ def write_outputs(mission, out_dir: Path, summary: dict, interrupt: DeferredInte
     listed under ``output_errors``.
     """
     from assembly.acmi import write_acmi
-    from assembly.loss import PHASE_NAMES
     from assembly.figures import make_figures, select_pairs
+    from assembly.loss import PHASE_NAMES
     from assembly.phases import Phase
     from assembly.recorder import write_summary
     from simbase.units import RAD_TO_DEG

@@ -29,10 +29,11 @@ from typing import NamedTuple, Sequence
 import numba
 import numpy as np
 
-from simbase.units import DEG_TO_RAD, G0_MPS2
-from simbase.schema import Section, param
 from assembly.dubins import DubinsPath, wrap_angle
-from assembly.scalar_math import clip as _clip, wrap as _wrap
+from assembly.scalar_math import clip as _clip
+from assembly.scalar_math import wrap as _wrap
+from simbase.schema import Section, param
+from simbase.units import DEG_TO_RAD, G0_MPS2
 
 _FAR_M = 1.0e6  # length of the straight continuation appended after each path
 

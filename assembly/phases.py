@@ -29,7 +29,6 @@ from aircraft import S
 from assembly import consensus
 
 
-
 class Phase(IntEnum):
     STANDBY = 0
     POINT_ASSEMBLY = 1

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from simbase.files import atomic_write_bytes
-from simbase.units import RAD_TO_DEG
 from assembly.allocation import AllocationResult, PathTable, allocate
 from assembly.dubins import closest_approach, path_crossings, planning_radius_m
 from assembly.formation import assembly_points
+from simbase.files import atomic_write_bytes
+from simbase.units import RAD_TO_DEG
 
 ARRIVAL_SPEED_MPS = 150.0  # the Table 1 speed, for predicted arrival times
 CSV_STEP_M = 100.0  # sampling of the path CSV

@@ -37,8 +37,8 @@ from typing import Iterable, Mapping
 import numba
 import numpy as np
 
-from simbase.files import atomic_write_text
 from aircraft import CONTROL_NAMES, N_CONTROL, N_STATE, S
+from simbase.files import atomic_write_text
 
 # Choice: one fixed float format for every CSV column and for summary.json.
 FLOAT_FORMAT = "%.10g"

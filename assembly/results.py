@@ -80,8 +80,8 @@ def run_mission(scenario="paper", fdm: str = "analytic", *, duration_s: float | 
     assembly.scenario.ScenarioError
         For a bad scenario or override (the message names the file and key).
     """
-    from assembly.mission import Mission, MissionOptions
     from assembly.loss import PHASE_NAMES  # the phases and REMOVED / LEFT_FORMATION after a fault
+    from assembly.mission import Mission, MissionOptions
     from assembly.scenario import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides)

@@ -15,10 +15,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from simbase.files import atomic_write
 from aircraft.linearize import MODE_NAMES
-from aircraft.trim import (TARGET_ALPHA_RAD, TARGET_ELEVATOR_RAD, TARGET_THROTTLE, TARGET_WN_REL,
-                           compare_backends)
+from aircraft.trim import (
+    TARGET_ALPHA_RAD,
+    TARGET_ELEVATOR_RAD,
+    TARGET_THROTTLE,
+    TARGET_WN_REL,
+    compare_backends,
+)
+from simbase.files import atomic_write
 from simbase.units import RAD_TO_DEG
 
 DEFAULT_CSV = Path(__file__).resolve().parents[1] / "data" / "cross_validation.csv"

@@ -35,8 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from simbase.files import atomic_write_text
-from simbase.units import (DEG_TO_RAD, FT2_TO_M2, FT_TO_M, LBF_TO_N, M_TO_FT,
-                            SLUG_TO_KG, SLUGFT2_TO_KGM2)
+from simbase.units import DEG_TO_RAD, FT2_TO_M2, FT_TO_M, LBF_TO_N, M_TO_FT, SLUG_TO_KG, SLUGFT2_TO_KGM2
 
 IN_TO_M = FT_TO_M / 12.0
 TRIM_SPEEDS_MPS = (130.0, 150.0, 170.0)

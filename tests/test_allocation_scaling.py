@@ -10,8 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from assembly.allocation import (AllocationParams, PathTable, allocate_optimal, allocate_paper,
-                                 matching_degree, sign_map)
+from assembly.allocation import (
+    AllocationParams,
+    PathTable,
+    allocate_optimal,
+    allocate_paper,
+    matching_degree,
+    sign_map,
+)
 from assembly.dubins import path_crossings, planning_radius_m
 from assembly.formation import PAPER_LOOSE_OFFSETS_M, PAPER_REFERENCE_POINT_M, assembly_points
 from assembly.shapes import formation_offsets

@@ -4,9 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from assembly.apf import ApfParams, blend_velocity, commands_from_force, force_magnitude, potential, repulsive_force
-from assembly.formation import PAPER_TIGHT_OFFSETS_M, PAPER_LOOSE_OFFSETS_M
+from assembly.apf import (
+    ApfParams,
+    blend_velocity,
+    commands_from_force,
+    force_magnitude,
+    potential,
+    repulsive_force,
+)
+from assembly.formation import PAPER_LOOSE_OFFSETS_M, PAPER_TIGHT_OFFSETS_M
 from assembly.topology import TopologyParams
+
 from conftest import fleet_at
 
 METHODS = pytest.mark.parametrize("method", ["numpy", "numba"])

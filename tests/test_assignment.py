@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from assembly.assignment import (GreedyOrder, bottleneck_assignment, greedy_assignment,
-                                 has_perfect_matching, min_sum_assignment)
+from assembly.assignment import (
+    GreedyOrder,
+    bottleneck_assignment,
+    greedy_assignment,
+    has_perfect_matching,
+    min_sum_assignment,
+)
 
 
 def _greedy_definition(score, cost):

@@ -24,8 +24,15 @@ import pytest
 
 from aircraft import S
 from assembly.avoidance import TacticalAvoidance, closest_approach
-from assembly.deconfliction import (Conflict, assign_layers, find_conflicts, layer_offset, layered_altitude,
-                                    plan_layers, predict_positions)
+from assembly.deconfliction import (
+    Conflict,
+    assign_layers,
+    find_conflicts,
+    layer_offset,
+    layered_altitude,
+    plan_layers,
+    predict_positions,
+)
 from assembly.dubins import plan_path
 from assembly.scenario import AvoidanceParams
 

@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 
 from aircraft.linearize import MODE_NAMES
-from aircraft.trim import (CROSS_VALIDATION_SCALES, CROSS_VALIDATION_SPEEDS_MPS, TARGET_ALPHA_RAD,
-                           TARGET_ELEVATOR_RAD, TARGET_THROTTLE, TARGET_WN_REL, compare_backends)
+from aircraft.trim import (
+    CROSS_VALIDATION_SCALES,
+    CROSS_VALIDATION_SPEEDS_MPS,
+    TARGET_ALPHA_RAD,
+    TARGET_ELEVATOR_RAD,
+    TARGET_THROTTLE,
+    TARGET_WN_REL,
+    compare_backends,
+)
 
 
 @pytest.fixture(scope="module")

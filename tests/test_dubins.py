@@ -4,8 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from assembly.dubins import (DubinsPath, candidate_paths, closest_approach, path_crossings,
-                             plan_path, shortest_path, turn_radius_m, wrap_angle)
+from assembly.dubins import (
+    DubinsPath,
+    candidate_paths,
+    closest_approach,
+    path_crossings,
+    plan_path,
+    shortest_path,
+    turn_radius_m,
+    wrap_angle,
+)
 
 TAU = 2 * math.pi
 

@@ -8,7 +8,7 @@ import pytest
 
 from aircraft.aero import AERO_AXES, aero_scale_vector, coefficients, forces_moments
 from aircraft.dynamics import GRAVITY_MPS2, derivatives, euler_rate_matrix, rate_model, speed_terms
-from aircraft.engine import thrust_limits_n, thrust_n, throttle_for_thrust
+from aircraft.engine import throttle_for_thrust, thrust_limits_n, thrust_n
 from aircraft.params import load_aircraft
 from aircraft.state import S
 

@@ -12,12 +12,17 @@ from aircraft import packed_params as pp
 from aircraft.aero import alpha_tables
 from aircraft.aero_kernel import alpha_tables_kernel
 from aircraft.dynamics import derivatives, model_terms, rate_model, speed_terms
-from aircraft.dynamics_kernel import (derivatives_kernel, model_terms_kernel, rate_model_kernel,
-                                      speed_terms_kernel)
+from aircraft.dynamics_kernel import (
+    derivatives_kernel,
+    model_terms_kernel,
+    rate_model_kernel,
+    speed_terms_kernel,
+)
 from aircraft.engine import thrust_n
 from aircraft.engine_kernel import thrust_n_kernel
 from aircraft.params import load_aircraft
 from aircraft.state import S
+
 from conftest import call_kernel, rows
 
 P = load_aircraft()

@@ -4,11 +4,12 @@ import numpy as np
 import pytest
 
 from aircraft import inner_loop as il
-from aircraft.engine import thrust_limits_n, thrust_n, throttle_for_thrust
-from aircraft.engine_kernel import thrust_limits_n_kernel, throttle_for_thrust_kernel
+from aircraft.engine import throttle_for_thrust, thrust_limits_n, thrust_n
+from aircraft.engine_kernel import throttle_for_thrust_kernel, thrust_limits_n_kernel
 from aircraft.packed_params import pack_params
 from aircraft.params import load_aircraft
 from aircraft.state import S
+
 from conftest import call_kernel
 
 

@@ -5,8 +5,15 @@ import pytest
 
 from aircraft.attitude import euler_rate_matrix
 from aircraft.disturbance import W1_AMPLITUDE_RPS, DisturbanceConfig
-from aircraft.eso import (FAL_DELTA, ExtendedStateObserver, effective_eta, eso_step, eso_step_kernel,
-                          fal, substeps_for)
+from aircraft.eso import (
+    FAL_DELTA,
+    ExtendedStateObserver,
+    effective_eta,
+    eso_step,
+    eso_step_kernel,
+    fal,
+    substeps_for,
+)
 
 
 def test_fal_continuous_odd_and_slope():

@@ -11,8 +11,18 @@ import pytest
 
 from aircraft.state import S
 from assembly.figures import (
-    FIGURE_FILES, build_figures, figure_3d, figure_g1, figure_plan, figure_profile, figure_states,
-    figure_topology, figure_weight_function, make_figures, select_pairs, weight_function,
+    FIGURE_FILES,
+    build_figures,
+    figure_3d,
+    figure_g1,
+    figure_plan,
+    figure_profile,
+    figure_states,
+    figure_topology,
+    figure_weight_function,
+    make_figures,
+    select_pairs,
+    weight_function,
 )
 
 G1 = ((1, 2), (2, 4), (4, 5), (5, 3), (3, 1))

@@ -4,8 +4,13 @@ import math
 import numpy as np
 import pytest
 
-from assembly.formation import (PAPER_FORMATION_HEADING_RAD, PAPER_LOOSE_OFFSETS_M, PAPER_REFERENCE_POINT_M,
-                                assembly_points, offsets_to_world)
+from assembly.formation import (
+    PAPER_FORMATION_HEADING_RAD,
+    PAPER_LOOSE_OFFSETS_M,
+    PAPER_REFERENCE_POINT_M,
+    assembly_points,
+    offsets_to_world,
+)
 
 
 def test_m0_is_the_geometric_centre_and_the_paper_points():

@@ -4,8 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from simbase.geodesy import (WGS84_A_M, WGS84_E2, LocalFrame, meridian_radius_m,
-                              normal_radius_m)
+from simbase.geodesy import WGS84_A_M, WGS84_E2, LocalFrame, meridian_radius_m, normal_radius_m
 
 
 def _ecef(lat, lon, h):

@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from assembly.graphs import (adjacency_from_edges, algebraic_connectivity, g1_edges, is_strongly_connected,
-                             laplacian, strong_components, symmetrised_connectivity)
+from assembly.graphs import (
+    adjacency_from_edges,
+    algebraic_connectivity,
+    g1_edges,
+    is_strongly_connected,
+    laplacian,
+    strong_components,
+    symmetrised_connectivity,
+)
 from assembly.shapes import SHAPES, formation_offsets
 
 NS = range(2, 101)

@@ -6,15 +6,16 @@ import numpy as np
 import pytest
 
 from aircraft.state import S
-from assembly import apf, allocation, dubins, formation, topology
+from assembly import allocation, apf, dubins, formation, topology
 from assembly import consensus as cs
 from assembly import kinematic_fleet as kf
 from assembly.apf import ApfParams
-from assembly.guidance import FleetGuidance, blend_field as apply_potential_field, right_of_way_force
-from assembly.scenario import AvoidanceParams
-from conftest import fleet_at
+from assembly.guidance import FleetGuidance, right_of_way_force
+from assembly.guidance import blend_field as apply_potential_field
 from assembly.phases import Phase
-from assembly.scenario import load_scenario
+from assembly.scenario import AvoidanceParams, load_scenario
+
+from conftest import fleet_at
 
 # A longer-range field than the scenario's (z_max = R_c): a bank-limited aircraft at 150 m/s
 # cannot get out of a head-on encounter that starts at 800 m (see the report).

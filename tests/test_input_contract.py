@@ -16,8 +16,14 @@ import pytest
 
 from assembly import mission as mission_mod
 from assembly import run as run_mod
-from assembly.scenario import (MAX_DURATION_S, SCENARIO_DIR, SECTIONS, ScenarioError, load_scenario,
-                               scenario_key_table)
+from assembly.scenario import (
+    MAX_DURATION_S,
+    SCENARIO_DIR,
+    SECTIONS,
+    ScenarioError,
+    load_scenario,
+    scenario_key_table,
+)
 from simbase.schema import file_key, section_fields
 
 REPO = Path(__file__).resolve().parents[1]

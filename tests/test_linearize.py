@@ -7,10 +7,20 @@ from aircraft.dynamics import derivatives
 from aircraft.engine import thrust_n
 from aircraft.fdm import LinearizableFDM
 from aircraft.jsbsim_fdm import JSBSimFleet
-from aircraft.linearize import (INPUT_STEP, LATERAL_STATES, LONGITUDINAL_STATES, MODE_NAMES,
-                                STATE_STEP, ModeIdentificationError, fg_linearization,
-                                identify_modes, jacobians, mode_eigenvalues, modes_of,
-                                split_models)
+from aircraft.linearize import (
+    INPUT_STEP,
+    LATERAL_STATES,
+    LONGITUDINAL_STATES,
+    MODE_NAMES,
+    STATE_STEP,
+    ModeIdentificationError,
+    fg_linearization,
+    identify_modes,
+    jacobians,
+    mode_eigenvalues,
+    modes_of,
+    split_models,
+)
 from aircraft.state import STATE_NAMES, S
 
 DT = 1.0 / 120.0

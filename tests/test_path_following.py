@@ -5,8 +5,14 @@ import numpy as np
 import pytest
 
 from assembly.dubins import DubinsPath, plan_path, planning_radius_m
-from assembly.path_following import (PathFollowerGains, arrival_time_s, build_tracks, follow, remaining_length_m,
-                                     speed_for_arrival)
+from assembly.path_following import (
+    PathFollowerGains,
+    arrival_time_s,
+    build_tracks,
+    follow,
+    remaining_length_m,
+    speed_for_arrival,
+)
 
 G = 9.80665
 R = planning_radius_m(math.radians(30))  # the planner's radius (150 m/s, 30 deg)

@@ -13,12 +13,18 @@ import pandas as pd
 import pytest
 
 import assembly.recorder as recorder_mod
-from simbase.files import atomic_write_text
 from aircraft.state import S
 from assembly.recorder import (
-    EVENT_COLUMNS, TOPOLOGY_COLUMNS, TRAJECTORY_COLUMNS, Recorder, collisions,
-    min_separation, pair_min_separation, summary_text,
+    EVENT_COLUMNS,
+    TOPOLOGY_COLUMNS,
+    TRAJECTORY_COLUMNS,
+    Recorder,
+    collisions,
+    min_separation,
+    pair_min_separation,
+    summary_text,
 )
+from simbase.files import atomic_write_text
 
 PHASES = ["assembly", "holding", "accompanying", "tight", "complete"]
 EXPECTED_TRAJECTORY = ("t, aircraft, phase, x, y, h, V, alpha, beta, p, q, r, phi, theta, psi, "

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from conftest import fleet_at
-
 from assembly.graphs import adjacency_from_edges, g1_edges, is_strongly_connected, strong_components
 from assembly.topology import TopologyParams, adjacency, link_weight
+
+from conftest import fleet_at
 
 DEFAULT_G1_EDGES = g1_edges("paper", 5)
 

@@ -7,9 +7,17 @@ import pytest
 from scipy.integrate import quad
 from scipy.signal import welch
 
+from aircraft.wind import (
+    KT_TO_MPS,
+    DiscreteGust,
+    WindField,
+    WindParams,
+    dryden_psd,
+    gust_profile,
+    sigma_p,
+    turbulence_scales,
+)
 from simbase.units import FT_TO_M
-from aircraft.wind import (KT_TO_MPS, DiscreteGust, WindField, WindParams, dryden_psd, gust_profile,
-                           sigma_p, turbulence_scales)
 
 DT = 1.0 / 40.0
 V = 150.0

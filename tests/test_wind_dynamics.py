@@ -7,13 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aircraft.dynamics_kernel import derivatives_kernel
-from aircraft.packed_params import pack_params
 from aircraft.aero import aero_scale_vector, flight_condition, wind_axes_in_body
 from aircraft.analytic_fdm import AnalyticFleet
 from aircraft.dynamics import body_to_ned, derivatives
+from aircraft.dynamics_kernel import derivatives_kernel
+from aircraft.packed_params import pack_params
 from aircraft.params import load_aircraft
 from aircraft.state import S
+
 from conftest import call_kernel, rows
 
 

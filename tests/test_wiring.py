@@ -36,8 +36,14 @@ import numpy as np
 import pytest
 
 from aircraft import S
-from assembly.scenario import (_EXCLUDED, SCENARIO_DIR, SECTIONS, ScenarioError, apply_overrides,
-                               scenario_from_document)
+from assembly.scenario import (
+    _EXCLUDED,
+    SCENARIO_DIR,
+    SECTIONS,
+    ScenarioError,
+    apply_overrides,
+    scenario_from_document,
+)
 from simbase.schema import describe
 
 PAPER_PATH = SCENARIO_DIR / "paper.toml"

@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(args) -> int:
-    from assembly.campaign.spec import CampaignError, MAX_RUNS, load_campaign
+    from assembly.campaign.spec import MAX_RUNS, CampaignError, load_campaign
 
     try:
         if args.runs is not None and not 1 <= args.runs <= MAX_RUNS:

@@ -25,11 +25,11 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from simbase.files import atomic_write_bytes, atomic_write_text
 from assembly.campaign import adapter
 from assembly.campaign.plan import run_folder_name
 from assembly.campaign.spec import CampaignSpec
 from assembly.campaign.stats import flown, number
+from simbase.files import atomic_write_bytes, atomic_write_text
 
 __all__ = [
     "write_report",

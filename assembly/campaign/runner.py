@@ -47,11 +47,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
-from simbase.files import atomic_write_bytes, atomic_write_text
 from assembly.campaign import adapter
 from assembly.campaign.plan import PlannedRun, build_plan, plan_columns, run_folder_name
 from assembly.campaign.spec import CampaignSpec
 from assembly.campaign.table import RunsTable, read_rows
+from simbase.files import atomic_write_bytes, atomic_write_text
 
 __all__ = [
     "UsageError",

@@ -32,23 +32,28 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from aircraft import DisturbanceConfig
-from aircraft import InnerLoopGains
-from aircraft import available_aircraft, load_aircraft
-from simbase.units import DEG_TO_RAD
-from aircraft import WindParams
+from aircraft import DisturbanceConfig, InnerLoopGains, WindParams, available_aircraft, load_aircraft
 from assembly.allocation import AllocationParams
 from assembly.apf import ApfParams
 from assembly.comms import CommsParams
 from assembly.faults import FaultEntry, LossParams, check_loss_params, parse_faults
-from assembly.path_following import PathFollowerGains
 from assembly.graphs import g1_edges as generated_g1_edges
 from assembly.graphs import strong_components
+from assembly.path_following import PathFollowerGains
 from assembly.shapes import SHAPES, VERTICAL_RULES, formation_offsets
 from assembly.stretch import STRETCH_METHODS
 from assembly.topology import TopologyParams
-from simbase.schema import (ConfigError, Described, FieldError, Section, describe, format_value, load_section,
-                            param)
+from simbase.schema import (
+    ConfigError,
+    Described,
+    FieldError,
+    Section,
+    describe,
+    format_value,
+    load_section,
+    param,
+)
+from simbase.units import DEG_TO_RAD
 
 __all__ = [
     "ScenarioError", "Scenario", "load_scenario", "resolve_path", "SECTIONS", "scenario_key_table",
