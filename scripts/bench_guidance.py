@@ -39,7 +39,7 @@ def main() -> None:
         pos = rng.uniform(-5000, 5000, (n, 3))
         g1 = np.roll(np.eye(n), 1, axis=0)
 
-        def step():
+        def step(pos=pos, g1=g1):  # this iteration's fleet, bound (the step is timed right here)
             topo = adjacency(pos, g1, tp)
             commands_from_force(repulsive_force(pos, topo.A, ap, distances_m=topo.distances_m))
 

@@ -27,7 +27,8 @@ def adjacency(sc, P):
     return topology.adjacency(P, sc.g1_matrix(), sc.topology, variable=True).A
 
 
-def fly(sc, K_psi, T=300.0, seed=0, guidance_hz=10.0, params=kf.KinematicParams()):
+def fly(sc, K_psi, T=300.0, seed=0, guidance_hz=10.0, params=None):
+    params = kf.KinematicParams() if params is None else params
     gains = dataclasses.replace(sc.gains, K_psi=K_psi)
     fr = cs.track_frame(sc.formation.track_point_a_m, sc.formation.track_point_b_m)
     off = sc.formation.tight_offsets_m

@@ -90,7 +90,11 @@ def test_bottleneck_against_brute_force(integer):
         assert all(cols[r] == c for r, c in fixed.items()) and all(allowed[np.arange(n), cols])
         ref_b = min(cost[np.arange(n), p].max() for p in cands)
         assert b == ref_b
-        obj = lambda p: (max(floor, cost[np.arange(n), p].max()), cost[np.arange(n), p].sum())  # noqa: E731
+        rows = np.arange(n)
+
+        def obj(p, cost=cost, rows=rows, floor=floor):
+            return max(floor, cost[rows, p].max()), cost[rows, p].sum()
+
         ref = min(obj(p) for p in cands)
         assert obj(cols)[0] == ref[0] and obj(cols)[1] == pytest.approx(ref[1], rel=1e-12)
         # the warm start from any value not above the bottleneck gives the same answer

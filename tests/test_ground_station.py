@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from assembly.comms import CommsParams, StationLinks
 from assembly.ground_station import EVENT_NAMES, Event, GroundStation
 from assembly.scenario import GroundStationParams as GroundStationConfig
 
@@ -165,11 +166,9 @@ def test_bad_fleet_size_or_rng_is_a_value_error():
 
 
 # ---------------------------------------------------------------- link = "comms"
-from assembly.comms import CommsParams, StationLinks  # noqa: E402
-
-
-def run_comms(config, comms=CommsParams(), n=5, seed=0, steps=2000):
-    """The protocol over the message layer's station links."""
+def run_comms(config, comms=None, n=5, seed=0, steps=2000):
+    """The protocol over the message layer's station links (default CommsParams())."""
+    comms = CommsParams() if comms is None else comms
     cfg = dataclasses.replace(config, link="comms")
     gs = GroundStation(cfg, n, np.random.default_rng(seed),
                        StationLinks(comms, n, seed, cfg.loss_probability))

@@ -101,12 +101,12 @@ def _direct_jacobian(fleet, X0, U0, shrink=3.0):
         h = STATE_STEP[j] / shrink
         e = np.zeros((1, 12))
         e[0, j] = 1.0
-        A[:, j] = d(lambda s: f(X0 + s[0] * e, U0), np.array([0.0]), h)[0]
+        A[:, j] = d(lambda s, e=e: f(X0 + s[0] * e, U0), np.array([0.0]), h)[0]
     for j in range(4):
         h = INPUT_STEP[j] / shrink
         e = np.zeros((1, 4))
         e[0, j] = 1.0
-        B[:, j] = d(lambda s: f(X0, U0 + s[0] * e), np.array([0.0]), h)[0]
+        B[:, j] = d(lambda s, e=e: f(X0, U0 + s[0] * e), np.array([0.0]), h)[0]
     return A, B
 
 

@@ -22,7 +22,7 @@ def _check_shape(doc, speed):
     assert TRIM_KEYS <= set(doc["trim"])
     assert doc["trim"]["speed_mps"] == speed and doc["trim"]["altitude_m"] == 3000.0
     assert set(doc["modes"]) == set(MODE_NAMES)
-    for name, m in doc["modes"].items():
+    for m in doc["modes"].values():
         re, im = m["eigenvalue"]
         assert im >= 0.0
         assert m["wn_rad_s"] == pytest.approx(np.hypot(re, im), rel=1e-12)

@@ -20,7 +20,7 @@ def test_numba_turbulence_equals_numpy(corr, h0):
     P = np.column_stack([rng.uniform(-1e3, 1e3, (n, 2)), h0 + rng.uniform(-50, 50, n)])
     V = rng.uniform(130, 170, n)
     psi = rng.uniform(-np.pi, np.pi, n)
-    for k in range(300):
+    for _ in range(300):
         a, b = (f.step(P, V, psi, vertical_speed_mps=np.full(n, 2.0)) for f in fields)
         for x, y in zip(a, b):
             # the rate is a difference over dt: its rounding is that of the wind over dt
