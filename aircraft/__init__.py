@@ -14,23 +14,27 @@ only these. They are imported on first use, so ``import aircraft`` is cheap.
 * data: :func:`load_aircraft`, :func:`available_aircraft`, :class:`AircraftParams`;
 * control: :class:`InnerLoop`, :class:`InnerLoopGains`, :func:`euler_rate_matrix`,
   :func:`bank_reference`;
-* disturbances: ``AERO_AXES`` (the axes of C_act = k C_nom), :class:`DisturbanceConfig`, :class:`DisturbanceInjector`;
+* disturbances: ``AERO_AXES`` (the axes of C_act = k C_nom), :class:`DisturbanceConfig`,
+  :class:`DisturbanceInjector`;
 * linear analysis: :func:`linear_models`, :class:`LinearModels`;
 * the air: :class:`WindParams`, :class:`WindField`, :class:`WindSample`.
 """
 from __future__ import annotations
 
 _WHERE = {
-    "make_fdm": "aircraft.fdm", "FleetFDM": "aircraft.fdm", "FDMError": "aircraft.fdm", "TrimError": "aircraft.fdm",
-    "IntervalFDM": "aircraft.fdm",
-    "S": "aircraft.state", "C": "aircraft.state", "STATE_NAMES": "aircraft.state", "CONTROL_NAMES": "aircraft.state",
+    "make_fdm": "aircraft.fdm", "FleetFDM": "aircraft.fdm", "FDMError": "aircraft.fdm",
+    "TrimError": "aircraft.fdm", "IntervalFDM": "aircraft.fdm",
+    "S": "aircraft.state", "C": "aircraft.state", "STATE_NAMES": "aircraft.state",
+    "CONTROL_NAMES": "aircraft.state",
     "N_STATE": "aircraft.state", "N_CONTROL": "aircraft.state", "ATTITUDE": "aircraft.state",
     "RATES": "aircraft.state", "POSITION": "aircraft.state", "check_fleet_state": "aircraft.state",
     "check_dt": "aircraft.state",
-    "load_aircraft": "aircraft.params", "available_aircraft": "aircraft.params", "AircraftParams": "aircraft.params",
+    "load_aircraft": "aircraft.params", "available_aircraft": "aircraft.params",
+    "AircraftParams": "aircraft.params",
     "InnerLoop": "aircraft.inner_loop", "InnerLoopGains": "aircraft.inner_loop",
     "euler_rate_matrix": "aircraft.dynamics", "bank_reference": "aircraft.attitude",
-    "AERO_AXES": "aircraft.aero", "DisturbanceConfig": "aircraft.disturbance", "DisturbanceInjector": "aircraft.disturbance_kernel",
+    "AERO_AXES": "aircraft.aero", "DisturbanceConfig": "aircraft.disturbance",
+    "DisturbanceInjector": "aircraft.disturbance_kernel",
     "linear_models": "aircraft.linear_models", "LinearModels": "aircraft.linear_models",
     "WindParams": "aircraft.wind", "WindField": "aircraft.wind", "WindSample": "aircraft.wind",
 }

@@ -192,7 +192,8 @@ def derivatives(t: float, X: np.ndarray, thrust_n: np.ndarray, surfaces_rad: np.
     Xd[:, S.phi:S.psi + 1] = eul
     # Velocity in north-east-down from the wind-axis velocity: V cosγ cosχ, V cosγ sinχ, −V sinγ.
     ub = V[:, None] * np.stack([ca * cb, sb, sa * cb], axis=-1)
-    Xd[:, S.x:S.h + 1] = np.einsum("nij,nj->ni", body_to_ned(phi, theta, psi), ub) * np.array([1.0, 1.0, -1.0])
+    Xd[:, S.x:S.h + 1] = (np.einsum("nij,nj->ni", body_to_ned(phi, theta, psi), ub)
+                          * np.array([1.0, 1.0, -1.0]))
     if wind_mps is not None:  # ground velocity = air velocity + wind
         Xd[:, S.x:S.h + 1] += wind_mps
     return Xd

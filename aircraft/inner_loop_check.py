@@ -1,4 +1,6 @@
-"""The runnable check of the inner loop: ``python -m aircraft.inner_loop_check --fdm analytic|jsbsim --out DIR``.
+"""The runnable check of the inner loop.
+
+``python -m aircraft.inner_loop_check --fdm analytic|jsbsim --out DIR``.
 
 One aircraft, trimmed at 150 m/s and 3000 m with C_act = 1.5 C_nom and every Section-4
 disturbance, flies a command sequence (bank +-30 deg, pitch +-5 deg, heading +90 deg, speed
@@ -83,7 +85,8 @@ def run_inner_loop(fdm_kind: str = "analytic", duration_s: float = DEFAULT_DURAT
     params = load_aircraft("a4")
     fdm = make_fdm(fdm_kind, 1, dt_f, aero_scale=dist.aero_scale)
     kinematic = bool(getattr(fdm, "supports_kinematic_disturbance", False))
-    trim = fdm.reset(np.array([TRIM_SPEED_MPS]), np.array([TRIM_ALTITUDE_M]), np.zeros(1), np.zeros(1), np.zeros(1))
+    trim = fdm.reset(np.array([TRIM_SPEED_MPS]), np.array([TRIM_ALTITUDE_M]),
+                     np.zeros(1), np.zeros(1), np.zeros(1))
     X = fdm.state()
     theta0, psi0 = float(X[0, S.theta]), float(X[0, S.psi])
     loop = InnerLoop(1, params, dt_c, gains=gains, use_eso=use_eso)
@@ -199,7 +202,8 @@ def summarize(rec) -> dict:
         "surface_rate_limit_s": {n: float(flags[:, F_RATE + i].sum() * dt) for i, n in enumerate(names)},
         "thrust_demand_saturated_s": float(flags[:, F_THRUST].sum() * dt),
         "throttle_at_limit_s": float(((thr <= 0.0) | (thr >= 1.0)).sum() * dt),
-        "surfaces_within_limits": bool(np.all(surf >= lim.lower_rad - 1e-12) and np.all(surf <= lim.upper_rad + 1e-12)),
+        "surfaces_within_limits": bool(np.all(surf >= lim.lower_rad - 1e-12)
+                                       and np.all(surf <= lim.upper_rad + 1e-12)),
         "throttle_within_limits": bool(np.all((thr >= 0.0) & (thr <= 1.0))),
     }
     limits["any_limit_hit"] = bool(flags.any() or limits["throttle_at_limit_s"] > 0)
@@ -271,14 +275,16 @@ def _parser():
             sys.stderr.write(f"aircraft.inner_loop: error: {message}\n")
             raise SystemExit(2)
 
-    p = _OneLineParser(prog="python -m aircraft.inner_loop_check",
-                       description="Fly one A4 through the inner-loop command sequence with the Section-4 disturbances.")
+    p = _OneLineParser(
+        prog="python -m aircraft.inner_loop_check",
+        description="Fly one A4 through the inner-loop command sequence with the Section-4 disturbances.")
     p.add_argument("--fdm", choices=("analytic", "jsbsim"), default="analytic")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--no-eso", action="store_true", help="plain backstepping (no disturbance feedback)")
     p.add_argument("--duration", type=float, default=DEFAULT_DURATION_S, help="seconds (default 120)")
     p.add_argument("--fdm-rate", type=int, default=DEFAULT_FDM_RATE_HZ, help="Hz (default 120)")
-    p.add_argument("--control-rate", type=int, default=DEFAULT_CONTROL_RATE_HZ, help="Hz, divides the FDM rate (default 60)")
+    p.add_argument("--control-rate", type=int, default=DEFAULT_CONTROL_RATE_HZ,
+                   help="Hz, divides the FDM rate (default 60)")
     p.add_argument("--eso-bandwidth-scale", type=float, default=eso_mod.PAPER_BANDWIDTH_SCALE,
                    help="ESO bandwidth scale s (1 = the paper's eta = 1)")
     return p
@@ -293,7 +299,8 @@ def main(argv=None) -> int:
         if not (np.isfinite(a.duration) and a.duration > 0):
             raise ValueError(f"--duration {a.duration!r}: expected a time > 0 s")
         if a.fdm_rate <= 0 or a.control_rate <= 0:
-            raise ValueError(f"--fdm-rate {a.fdm_rate} / --control-rate {a.control_rate}: expected positive integers")
+            raise ValueError(f"--fdm-rate {a.fdm_rate} / --control-rate {a.control_rate}: "
+                             "expected positive integers")
         if a.fdm_rate % a.control_rate:
             raise ValueError(f"--control-rate {a.control_rate} Hz must divide --fdm-rate {a.fdm_rate} Hz")
         gains = InnerLoopGains(eso_bandwidth_scale=a.eso_bandwidth_scale)

@@ -49,7 +49,10 @@ class LinearModels:
 
     @property
     def trim(self) -> dict:
-        """The trim as named numbers: speed (m/s), altitude (m), alpha, theta (rad), throttle, surfaces (rad)."""
+        """The trim as named numbers.
+
+        Speed (m/s), altitude (m), alpha, theta (rad), throttle, surfaces (rad).
+        """
         x, u = self.x0, self.u0
         return {"speed_mps": float(x[S.V]), "altitude_m": float(x[S.h]), "alpha_rad": float(x[S.alpha]),
                 "theta_rad": float(x[S.theta]), "throttle": float(u[C.throttle]),

@@ -33,7 +33,8 @@ def figure1_observation_error(rec):
         ax[1, j].set_xlabel("t (s)")
     for a in ax.ravel():
         a.grid(alpha=0.3)
-    fig.suptitle(f"ESO observation error ({rec['fdm']}, {'ESO-backstepping' if rec['use_eso'] else 'plain backstepping'})")
+    law = "ESO-backstepping" if rec["use_eso"] else "plain backstepping"
+    fig.suptitle(f"ESO observation error ({rec['fdm']}, {law})")
     fig.tight_layout()
     return fig
 

@@ -101,7 +101,8 @@ def check_fleet_state(X: np.ndarray, what: str = "state") -> np.ndarray:
     bad = ~np.isfinite(X)
     if bad.any():
         i, j = np.argwhere(bad)[0]
-        raise ValueError(f"{what}: aircraft {i + 1} has {STATE_NAMES[j]} = {float(X[i, j])!r}; expected a finite number")
+        raise ValueError(f"{what}: aircraft {i + 1} has {STATE_NAMES[j]} = {float(X[i, j])!r}; "
+                         "expected a finite number")
     return X
 
 

@@ -230,11 +230,13 @@ def _parse_gusts(value):
                 out.append(g)
                 continue
             if not isinstance(g, dict):
-                raise FieldError(f"[{k}]", g, "a table with start_s, amplitude_mps and length_m or duration_s")
+                raise FieldError(f"[{k}]", g,
+                                 "a table with start_s, amplitude_mps and length_m or duration_s")
             unknown = sorted(set(g) - {"start_s", "amplitude_mps", "length_m", "duration_s", "shape"})
             if unknown:
-                raise FieldError(f"[{k}].{unknown[0]}", g[unknown[0]], "one of start_s, amplitude_mps, length_m, "
-                                 "duration_s, shape")
+                raise FieldError(
+                    f"[{k}].{unknown[0]}", g[unknown[0]], "one of start_s, amplitude_mps, length_m, "
+                    "duration_s, shape")
             try:
                 out.append(DiscreteGust(**g))
             except (TypeError, ValueError) as exc:
@@ -261,9 +263,10 @@ class WindParams(Section):
 
     steady_wind_mps: tuple = param((0.0, 0.0, 0.0), "steady wind (north, east, up) at reference_height_m",
                                    unit="m/s", lo=-100.0, hi=100.0, length=3)
-    reference_height_m: float = param(20.0 * FT_TO_M, "height of steady_wind_mps above ground (MIL-F-8785C "
-                                      "quotes its mean wind at 20 ft)", unit="m", lo=0.0, hi=3e4, lo_open=True,
-                                      source="standard")
+    reference_height_m: float = param(
+        20.0 * FT_TO_M, "height of steady_wind_mps above ground (MIL-F-8785C "
+        "quotes its mean wind at 20 ft)", unit="m", lo=0.0, hi=3e4, lo_open=True,
+        source="standard")
     profile: str = param("uniform", "steady wind with height: uniform, or log (MIL-F-8785C's low-altitude "
                          "mean-wind profile)", choices=PROFILES)
     roughness_length_m: float = param(2.0 * FT_TO_M, "z0 of the log profile (MIL-F-8785C: 0.15 ft for "
@@ -274,8 +277,9 @@ class WindParams(Section):
                          parse=_parse_gusts, type_text="array of tables", default_text="none")
     severity: str = param("none", "continuous Dryden turbulence of MIL-F-8785C", choices=SEVERITIES,
                           source="standard")
-    correlation: str = param("independent", "independent per-aircraft turbulence, or one frozen field sampled "
-                             "at each aircraft's position", choices=CORRELATIONS)
+    correlation: str = param(
+        "independent", "independent per-aircraft turbulence, or one frozen field sampled "
+        "at each aircraft's position", choices=CORRELATIONS)
     source: str = param("project", "the project's turbulence, or JSBSim's native milspec turbulence (JSBSim "
                         "backend only)", choices=SOURCES)
     wingspan_m: float = param(27.5 * FT_TO_M, "b of the rotational-gust spectra (the A4: 27.5 ft)", unit="m",
@@ -288,8 +292,9 @@ class WindParams(Section):
     frozen_min_wavenumber_rpm: float = param(3.0e-5, "frozen field: smallest |kappa| (kappa L = 0.016 at "
                                              "L = 1750 ft: below it < 1e-7 of the energy)", unit="rad/m",
                                              lo=0.0, lo_open=True)
-    onset_s: float = param(0.0, "the whole wind fades in as (1 - cos)/2 over this time (0: present from "
-                           "t = 0, met as a step gust by FDMs trimmed in still air)", unit="s", lo=0.0, hi=1e4)
+    onset_s: float = param(
+        0.0, "the whole wind fades in as (1 - cos)/2 over this time (0: present from "
+        "t = 0, met as a step gust by FDMs trimmed in still air)", unit="s", lo=0.0, hi=1e4)
     frozen_max_wavenumber_rpm: float = param(2.0, "frozen field: largest |kappa| (above the 0.84 rad/m "
                                              "Nyquist wavenumber of 150 m/s sampled at 40 Hz)", unit="rad/m",
                                              lo=0.0, hi=100.0, lo_open=True)
@@ -299,8 +304,9 @@ class WindParams(Section):
             raise FieldError("reference_height_m", self.reference_height_m,
                              f"a height above roughness_length_m = {self.roughness_length_m:g} m")
         if self.source == "jsbsim" and self.correlation == "frozen":
-            raise FieldError("correlation", self.correlation, "independent with source = \"jsbsim\" (JSBSim's "
-                             "native turbulence is one independent generator per instance)")
+            raise FieldError(
+                "correlation", self.correlation, "independent with source = \"jsbsim\" (JSBSim's "
+                "native turbulence is one independent generator per instance)")
         if self.frozen_min_wavenumber_rpm >= self.frozen_max_wavenumber_rpm:
             raise FieldError("frozen_min_wavenumber_rpm", self.frozen_min_wavenumber_rpm,
                              f"a value below frozen_max_wavenumber_rpm = {self.frozen_max_wavenumber_rpm:g}")

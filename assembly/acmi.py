@@ -71,7 +71,8 @@ def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Seque
     t = np.asarray(t_s, dtype=float)
     X = np.asarray(X, dtype=float)
     if t.ndim != 1 or X.ndim != 3 or X.shape[0] != t.size or X.shape[2] != N_STATE:
-        raise ValueError(f"write_acmi: expected t_s (T,) and X (T, N, {N_STATE}), got {t.shape} and {X.shape}")
+        raise ValueError(f"write_acmi: expected t_s (T,) and X (T, N, {N_STATE}), "
+                         f"got {t.shape} and {X.shape}")
     if t.size and (not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0)):
         raise ValueError("write_acmi t_s: expected finite, non-decreasing times")
     gone_at = np.full(X.shape[1], np.inf)  # removal time of each aircraft

@@ -62,9 +62,9 @@ from assembly.dubins import Crossing, DubinsPath, path_crossings
 from assembly.dubins_table import dubins_table
 from simbase.schema import FieldError, Section, param
 
-__all__ = ["allocate", "SIGN_ZERO", "SIGN_TOL_M", "CROSSING_STEP_M", "MAX_CHANGES_LISTED", "OUTCOMES", "AllocationParams",
-           "sign_map", "matching_degree", "PathTable", "AllocationResult", "allocate_paper",
-           "allocate_optimal"]
+__all__ = ["allocate", "SIGN_ZERO", "SIGN_TOL_M", "CROSSING_STEP_M", "MAX_CHANGES_LISTED", "OUTCOMES",
+           "AllocationParams", "sign_map", "matching_degree", "PathTable", "AllocationResult",
+           "allocate_paper", "allocate_optimal"]
 
 # Choices where Section 3.3 is silent:
 SIGN_ZERO = 1  # Lambda(0) (the paper's "x": either 1 or -1)
@@ -112,19 +112,23 @@ class AllocationParams(Section):
                            choices=("sum", "max"))
     fixed: dict = param({}, "aircraft given a fixed point, { aircraft = point } (Section 4 fixes 2 and 3)",
                         kind="custom", parse=_parse_fixed, type_text="table", default_text="{}")
-    sign_zero: int = param(SIGN_ZERO, "the sign map's Lambda(0) (the paper's \"either 1 or -1\")", kind="custom",
-                           parse=_parse_sign_zero, type_text="1 or -1", default_text="1")
+    sign_zero: int = param(
+        SIGN_ZERO, "the sign map's Lambda(0) (the paper's \"either 1 or -1\")", kind="custom",
+        parse=_parse_sign_zero, type_text="1 or -1", default_text="1")
     sign_tolerance_m: float = param(SIGN_TOL_M, "|relative coordinate| at or below this counts as 0 for the "
                                     "sign map (equal altitudes stay equal under round-off)", unit="m", lo=0.0)
     check_against_fixed: bool = param(False, "also forbid crossings between a fixed and a free aircraft "
                                       "(infeasible on Table 1)")
     crossing_step_m: float = param(CROSSING_STEP_M, "polyline sampling of the path crossing check", unit="m",
                                    lo=0.0, hi=1000.0, lo_open=True)
-    iterations_per_free_squared: int = param(20, "Step 5 runs at most K = min(this F^2, max_iterations) greedy "
-                                             "allocations for F free aircraft", unit="1", lo=1, hi=10**6)
-    max_iterations: int = param(1000, "the cap on K (about 1 s of Step 5 at N = 100)", unit="1", lo=1, hi=10**7)
-    max_repair_iterations: int = param(200, "optimal method above exhaustive_max_free: re-solves of the repair "
-                                       "loop", unit="1", lo=1, hi=10**6)
+    iterations_per_free_squared: int = param(
+        20, "Step 5 runs at most K = min(this F^2, max_iterations) greedy "
+        "allocations for F free aircraft", unit="1", lo=1, hi=10**6)
+    max_iterations: int = param(1000, "the cap on K (about 1 s of Step 5 at N = 100)", unit="1", lo=1,
+                                hi=10**7)
+    max_repair_iterations: int = param(
+        200, "optimal method above exhaustive_max_free: re-solves of the repair "
+        "loop", unit="1", lo=1, hi=10**6)
     exhaustive_max_free: int = param(8, "optimal method with crossings: up to this many free aircraft every "
                                      "assignment is ranked (exact)", unit="1", lo=0, hi=9)
     chunk_segments: int = param(32, "polyline segments per bounding box of the crossing pre-filter (speed "
@@ -677,8 +681,9 @@ def _exhaustive(table, base, free_a, free_p, fx, fixed_len, objective, check_fix
     return _result(table, a, fx, changes, method, check_fixed, "crossing-free", first + 1)
 
 
-def allocate(positions_m, yaw_rad, points_m, goal_heading_rad: float, radius_m: float, max_climb_angle_rad: float,
-             params: AllocationParams, table: "PathTable | None" = None) -> AllocationResult:
+def allocate(positions_m, yaw_rad, points_m, goal_heading_rad: float, radius_m: float,
+             max_climb_angle_rad: float, params: AllocationParams,
+             table: "PathTable | None" = None) -> AllocationResult:
     """The allocation ``params`` asks for (``[allocation]``: method, objective, fixed aircraft,
     the crossing rule and the bounds), through :func:`allocate_paper` or :func:`allocate_optimal`."""
     if params.method == "paper":

@@ -143,8 +143,9 @@ def repulsive_force(X: np.ndarray, mask: np.ndarray, params: ApfParams, Xh: np.n
     np.fill_diagonal(active, False)
     if not active.any():
         return np.zeros((X.shape[0], 3))
-    mag = np.where(active, np.minimum(force_magnitude(np.where(active, z, params.z_max_m), params), max_force_mps),
-                   0.0)
+    mag = np.where(
+        active, np.minimum(force_magnitude(np.where(active, z, params.z_max_m), params), max_force_mps),
+        0.0)
     # coincident aircraft: no direction; push along +x for the lower index (deterministic)
     zs = np.where(z > 0.0, z, 1.0)
     unit = diff / zs[..., None]
@@ -205,7 +206,8 @@ def commands_from_force(F: np.ndarray) -> ForceCommand:
     """
     F = np.asarray(F, dtype=float)
     hxy = np.hypot(F[:, 0], F[:, 1])
-    return ForceCommand(np.sqrt(hxy ** 2 + F[:, 2] ** 2), np.arctan2(F[:, 1], F[:, 0]), np.arctan2(F[:, 2], hxy))
+    return ForceCommand(np.sqrt(hxy ** 2 + F[:, 2] ** 2), np.arctan2(F[:, 1], F[:, 0]),
+                        np.arctan2(F[:, 2], hxy))
 
 
 def blend_velocity(speed_mps, heading_rad, flight_path_rad, F: np.ndarray) -> ForceCommand:

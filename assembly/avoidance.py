@@ -134,7 +134,8 @@ class TacticalAvoidance:
         the group's order, about the group's mean altitude now."""
         order = self.order[i]
         rank = order.index(i)
-        return float(np.mean(h_belief[order])) + (rank - 0.5 * (len(order) - 1)) * self.p.vertical_separation_m
+        return (float(np.mean(h_belief[order]))
+                + (rank - 0.5 * (len(order) - 1)) * self.p.vertical_separation_m)
 
     def step(self, t: float, X: np.ndarray, Xh: np.ndarray, known: np.ndarray) -> Resolution:
         """One guidance step: conflicts predicted from what each aircraft knows, resolutions started,
@@ -171,7 +172,8 @@ class TacticalAvoidance:
                 self.order[i] = self._order(sorted(self.against[i] | {int(i)}), h_belief)
                 self.target_h_m[i] = self._target(int(i), h_belief)
                 for j in sorted(new):
-                    self.predicted_cpa.setdefault((min(i, j), max(i, j)), float(math.hypot(d_h[i, j], d_z[i, j])))
+                    self.predicted_cpa.setdefault((min(i, j), max(i, j)),
+                                                  float(math.hypot(d_h[i, j], d_z[i, j])))
                 worst = min(new, key=lambda j: t_cpa[i, j])
                 names = ", ".join(f"U{j + 1}" for j in sorted(new))
                 events.append((t, int(i) + 1, "resolution_start" if fresh else "resolution_widened",

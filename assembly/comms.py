@@ -54,7 +54,8 @@ from simbase.schema import FieldError, Section, param
 __all__ = [
     "LOSS_MODELS", "STALE_POLICIES", "CommsParams", "range_loss_probability", "velocity", "velocity_kernel",
     "dead_reckon",
-    "LinkEvent", "NetworkView", "NetworkStats", "Network", "STATION_NODE", "StationLinks", "step_numpy", "step_kernel",
+    "LinkEvent", "NetworkView", "NetworkStats", "Network", "STATION_NODE", "StationLinks", "step_numpy",
+    "step_kernel",
     "effective_adjacency", "belief_differences", "belief_distances", "belief_weighted_sum",
     "laplacian_apply_beliefs",
 ]
@@ -111,7 +112,8 @@ def _parse_links(value):
 
 def _parse_outages(items, width: int) -> tuple:
     if not isinstance(items, (tuple, list)):
-        raise ValueError(f"a list of [{'aircraft' if width == 3 else 'from, to'}, t_start_s, t_end_s] entries")
+        first = "aircraft" if width == 3 else "from, to"
+        raise ValueError(f"a list of [{first}, t_start_s, t_end_s] entries")
     out = []
     for k, e in enumerate(items):
         if not isinstance(e, (tuple, list)) or len(e) != width:
@@ -168,14 +170,16 @@ class CommsParams(Section):
     ge_loss_good: float = param(0.0, "loss probability in the good state", unit="1", lo=0.0, hi=1.0)
     ge_loss_bad: float = param(1.0, "loss probability in the bad state", unit="1", lo=0.0, hi=1.0)
     latency_s: float = param(0.0, "the minimum transmission delay", unit="s", lo=0.0, hi=60.0)
-    jitter_s: float = param(0.0, "extra delay, uniform on [0, jitter_s) per message", unit="s", lo=0.0, hi=60.0)
+    jitter_s: float = param(0.0, "extra delay, uniform on [0, jitter_s) per message", unit="s", lo=0.0,
+                            hi=60.0)
     range_loss_start_m: float = param(math.inf, "no range loss up to this distance (inf: no range loss)",
                                       unit="m", lo=0.0, allow_inf=True)
     range_loss_full_m: float = param(math.inf, "every message lost from this distance on", unit="m", lo=0.0,
                                      allow_inf=True)
-    silent_intervals: tuple = param((), "[aircraft, t_start_s, t_end_s] entries: it sends nothing for "
-                                    "t_start <= t < t_end (inf: for ever)", kind="custom", parse=_parse_silent,
-                                    type_text="list of [a, t0, t1]", default_text="none")
+    silent_intervals: tuple = param(
+        (), "[aircraft, t_start_s, t_end_s] entries: it sends nothing for "
+        "t_start <= t < t_end (inf: for ever)", kind="custom", parse=_parse_silent,
+        type_text="list of [a, t0, t1]", default_text="none")
     link_outages: tuple = param((), "[from, to, t_start_s, t_end_s] entries: that link loses every message "
                                 "in the interval", kind="custom", parse=_parse_links,
                                 type_text="list of [a, b, t0, t1]", default_text="none")
@@ -183,11 +187,13 @@ class CommsParams(Section):
                              unit="s", lo=0.0, lo_open=True, allow_inf=True)
     stale_policy: str = param("extrapolate", "what a receiver uses of an old message: dead reckoning by its "
                               "age (extrapolate) or the message as received (hold)", choices=STALE_POLICIES)
-    field_information: str = param("communicated", "what the potential field uses: the positions received "
-                                   "(communicated, as in the paper) or the aircraft's own sensing of every "
-                                   "aircraft within sensing_range_m (sensed)", choices=("communicated", "sensed"))
-    sensing_range_m: float = param(1800.0, "range of the own sensing (field_information = \"sensed\")", unit="m",
-                                   lo=0.0, lo_open=True)
+    field_information: str = param(
+        "communicated", "what the potential field uses: the positions received "
+        "(communicated, as in the paper) or the aircraft's own sensing of every "
+        "aircraft within sensing_range_m (sensed)", choices=("communicated", "sensed"))
+    sensing_range_m: float = param(
+        1800.0, "range of the own sensing (field_information = \"sensed\")", unit="m",
+        lo=0.0, lo_open=True)
 
     def check(self):
         if not self.timeout_s > self.latency_s:
@@ -283,7 +289,8 @@ class CommsParams(Section):
         """True for a network without loss, delay or outage (beliefs = true states)."""
         return (self.loss_model == "bernoulli" and self.loss_probability == 0.0 and self.latency_s == 0.0
                 and self.jitter_s == 0.0 and math.isinf(self.range_loss_start_m)
-                and not self.silent_intervals and not self.link_outages and self.field_information == "communicated")
+                and not self.silent_intervals and not self.link_outages
+                and self.field_information == "communicated")
 
 
 def range_loss_probability(distance_m, params: CommsParams) -> np.ndarray:

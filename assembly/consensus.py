@@ -268,12 +268,13 @@ def track_errors(xi: np.ndarray, frame: TrackFrame) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ Section 3.5: tight
-def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: TrackFrame, theta_trim: np.ndarray,
-                   V_h: float, gains, limits, Xh: np.ndarray | None = None, heard: np.ndarray | None = None,
-                   method: str = "numba") -> np.ndarray:
+def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: TrackFrame,
+                   theta_trim: np.ndarray, V_h: float, gains, limits, Xh: np.ndarray | None = None,
+                   heard: np.ndarray | None = None, method: str = "numba") -> np.ndarray:
     """Virtual-centre consensus commands of the tight formation (Section 3.5).
 
-        theta_ig = theta_i0 + theta_l + theta_d - sum a K_h (l_hij - l_hij^d) - sum a K_theta (theta_i - theta_j)
+        theta_ig = theta_i0 + theta_l + theta_d - sum a K_h (l_hij - l_hij^d)
+                   - sum a K_theta (theta_i - theta_j)
         psi_ig   = psi_l + psi_d - sum a K_y (l_yij - l_yij^d) - sum a K_psi (psi_i - psi_j)
         phi_ig   = K_psi_phi (psi_ig - psi_i) - sum a K_phi (phi_i - phi_j)   (K_psi_phi term: inner loop)
         V_ig     = V_h - sum a K_x (l_xij - l_xij^d) - sum a K_V (V_i - V_j)
@@ -283,8 +284,8 @@ def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: Tra
     (signs chosen so they correct: above the line -> pitch down, right of it -> turn left).
     Delta_d is the track error of the aircraft's own slot (``limits.track_error_form =
     "slot"``) or of the formation centre as it knows it, the mean of its own slot and of the
-    slots of the aircraft it hears (``"formation_centre"``, the paper's text). psi_ig - psi_l and theta_ig - theta_i0 -
-    theta_l are clipped at ``limits.heading_deviation_limit_rad`` and
+    slots of the aircraft it hears (``"formation_centre"``, the paper's text). psi_ig - psi_l and
+    theta_ig - theta_i0 - theta_l are clipped at ``limits.heading_deviation_limit_rad`` and
     ``limits.pitch_deviation_limit_rad``.
 
     Parameters
@@ -318,16 +319,17 @@ def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: Tra
     known = np.ones((n, n), dtype=np.bool_) if heard is None else np.array(heard, dtype=np.bool_)
     np.fill_diagonal(known, True)
     if limits.track_error_form not in TRACK_ERROR_FORMS:
-        raise ValueError(f"track_error_form = {limits.track_error_form!r}; expected one of {TRACK_ERROR_FORMS}")
+        raise ValueError(f"track_error_form = {limits.track_error_form!r}; "
+                         f"expected one of {TRACK_ERROR_FORMS}")
     centre = limits.track_error_form == "formation_centre"
     g = gains
     if method == "numba":
-        return tight_commands_kernel(X, Xh, A, known, oc, frame.origin_m, frame.e_x, frame.psi_l_rad,
-                                     frame.theta_l_rad, np.ascontiguousarray(theta_trim, dtype=float), float(V_h),
-                                     g.K_dd, g.K_y,
-                                     g.K_psi, g.K_h, g.K_theta, g.K_phi, g.K_x, g.K_V, limits.track_error_unit_m,
-                                     centre, limits.track_correction_limit_rad, limits.heading_deviation_limit_rad,
-                                     limits.pitch_deviation_limit_rad)
+        return tight_commands_kernel(
+            X, Xh, A, known, oc, frame.origin_m, frame.e_x, frame.psi_l_rad,
+            frame.theta_l_rad, np.ascontiguousarray(theta_trim, dtype=float), float(V_h), g.K_dd, g.K_y,
+            g.K_psi, g.K_h, g.K_theta, g.K_phi, g.K_x, g.K_V, limits.track_error_unit_m,
+            centre, limits.track_correction_limit_rad, limits.heading_deviation_limit_rad,
+            limits.pitch_deviation_limit_rad)
     if method != "numpy":
         raise ValueError(f"tight_commands method = {method!r}; expected 'numba' or 'numpy'")
     xi = to_track(X[:, S.x:S.h + 1], frame) - oc  # own slots
@@ -406,7 +408,8 @@ def smoothstep(s):
     return s * s * (3.0 - 2.0 * s)
 
 
-def compressed_offsets(loose: np.ndarray, tight: np.ndarray, t_since_start_s: float, duration_s: float) -> np.ndarray:
+def compressed_offsets(loose: np.ndarray, tight: np.ndarray, t_since_start_s: float,
+                       duration_s: float) -> np.ndarray:
     """Time-based formation compression (Section 3.5): loose -> tight offsets over ``duration_s``.
 
     Choice: the blend weight is smoothstep(t / duration) (no jump in the desired offsets'

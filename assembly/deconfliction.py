@@ -94,9 +94,10 @@ def predict_positions(paths, start_speed_mps: np.ndarray, V_min: float, V_max: f
     order = np.sort(t_arr)
     for i, p in enumerate(paths):
         on = s[i] <= L[i]
-        pose = p.pose_at(np.minimum(s[i], L[i]))
+        s_i = np.minimum(s[i], L[i])
+        pose = p.pose_at(s_i)
         out[i, :, 0], out[i, :, 1] = pose[:, 0], pose[:, 1]
-        h = p.altitude_at(np.minimum(s[i], L[i])) if altitude_fn is None else altitude_fn(i, np.minimum(s[i], L[i]))
+        h = p.altitude_at(s_i) if altitude_fn is None else altitude_fn(i, s_i)
         out[i, :, 2] = h
         if not on.all():  # after the point: straight on at V_h of the number arrived by then
             after = ~on
@@ -128,7 +129,8 @@ def find_conflicts(P: np.ndarray, t_s: np.ndarray, separation_m: float, vertical
             m = int(np.argmax(bad[k]))
             w = np.flatnonzero(bad[k])
             worst = w[int(np.argmin(dh[k, w]))]
-            out.append(Conflict(int(i[k]), int(j[k]), float(t_s[m]), float(dh[k, worst]), float(dz[k, worst])))
+            out.append(Conflict(int(i[k]), int(j[k]), float(t_s[m]), float(dh[k, worst]),
+                                float(dz[k, worst])))
     return sorted(out, key=lambda c: (c.t_s, c.i, c.j))
 
 
@@ -167,7 +169,8 @@ class StrategicPlan(NamedTuple):
 
 def plan_layers(paths, start_speed_mps, V_min, V_max, heading_rad, separation_m, vertical_separation_m,
                 climb_angle_rad, horizon_s: float, dt_s: float = 0.5, max_rounds: int = 4,
-                layer_spacing_m: float | None = None, altitude_range_m=(-math.inf, math.inf)) -> StrategicPlan:
+                layer_spacing_m: float | None = None,
+                altitude_range_m=(-math.inf, math.inf)) -> StrategicPlan:
     """Detect the conflicts of the nominal plan and resolve them with altitude layers (module docstring).
 
     Parameters
@@ -202,7 +205,8 @@ def plan_layers(paths, start_speed_mps, V_min, V_max, heading_rad, separation_m,
 
         def alt(i, s, offsets=offsets):
             p = paths[i]
-            return layered_altitude(s, p.length, p.h_start_m, p.h_goal_m, p.h_goal_m + offsets[i], climb_angle_rad)
+            return layered_altitude(s, p.length, p.h_start_m, p.h_goal_m, p.h_goal_m + offsets[i],
+                                    climb_angle_rad)
 
         P = predict_positions(paths, start_speed_mps, V_min, V_max, heading_rad, t, altitude_fn=alt)
         remaining = find_conflicts(P, t, separation_m, vertical_separation_m)

@@ -199,8 +199,8 @@ def figure_topology(t_s, pairs, distance, weight, comm_radius_m: float, z_min_m:
     fig = Figure(figsize=(9, 7), dpi=DPI)
     ax_w, ax_d = fig.subplots(2, 1, sharex=True)
     for k, pair in enumerate(pairs):
-        style = dict(color="k", lw=2.2, zorder=3) if tuple(sorted(pair)) == hi else dict(color=_color(k), lw=0.9,
-                                                                                          alpha=0.8)
+        style = (dict(color="k", lw=2.2, zorder=3) if tuple(sorted(pair)) == hi
+                 else dict(color=_color(k), lw=0.9, alpha=0.8))
         label = f"{pair[0]}-{pair[1]}"
         ax_w.plot(t, w[:, k], label=label, gid=f"weight-{label}", **style)
         ax_d.plot(t, d[:, k], label=label, gid=f"distance-{label}", **style)
@@ -375,9 +375,10 @@ def make_figures(out_dir, t_s, X, pairs, distance, weight, *, g1_edges, comm_rad
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    builders = figure_builders(t_s, X, pairs, distance, weight, g1_edges=g1_edges, comm_radius_m=comm_radius_m,
-                               c0=c0, h=h, z_min_m=z_min_m, phase_times_s=phase_times_s,
-                               dubins_paths=dubins_paths, assembly_points_m=assembly_points_m, losses=losses)
+    builders = figure_builders(
+        t_s, X, pairs, distance, weight, g1_edges=g1_edges, comm_radius_m=comm_radius_m,
+        c0=c0, h=h, z_min_m=z_min_m, phase_times_s=phase_times_s,
+        dubins_paths=dubins_paths, assembly_points_m=assembly_points_m, losses=losses)
     written = []
     for name, make in builders.items():
         if stop is not None and stop():

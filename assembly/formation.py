@@ -38,7 +38,8 @@ def check_offsets(offsets_m, n_aircraft: int | None = None, name: str = "offsets
         i = int(np.argwhere(~np.isfinite(off))[0, 0])
         raise ValueError(f"{name}[{i}] = {off[i].tolist()}: expected finite numbers")
     if n_aircraft is not None and off.shape[0] != n_aircraft:
-        raise ValueError(f"{name}: {off.shape[0]} offsets for {n_aircraft} aircraft; expected one per aircraft")
+        raise ValueError(f"{name}: {off.shape[0]} offsets for {n_aircraft} aircraft; "
+                         "expected one per aircraft")
     d = np.linalg.norm(off[:, None, :] - off[None, :, :], axis=-1) + np.eye(off.shape[0]) * 1e18
     i, j = np.unravel_index(np.argmin(d), d.shape)
     if off.shape[0] > 1 and d[i, j] < 1e-6:

@@ -57,9 +57,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["G1_KINDS", "HUB_SUFFIX", "DISTANCE_TIE_M", "g1_edges", "adjacency_from_edges", "laplacian", "strong_components",
-           "is_strongly_connected", "algebraic_connectivity", "symmetrised_connectivity", "G1Repair",
-           "bypass_repair", "matrix_algebraic_connectivity"]
+__all__ = ["G1_KINDS", "HUB_SUFFIX", "DISTANCE_TIE_M", "g1_edges", "adjacency_from_edges", "laplacian",
+           "strong_components", "is_strongly_connected", "algebraic_connectivity", "symmetrised_connectivity",
+           "G1Repair", "bypass_repair", "matrix_algebraic_connectivity"]
 
 G1_KINDS: tuple[str, ...] = ("ring", "chain_ring", "nearest:K", "paper")  # each also as "KIND+hub"
 HUB_SUFFIX = "+hub"  # "KIND+hub": KIND plus the star 1 -> every other aircraft

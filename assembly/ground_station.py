@@ -208,8 +208,9 @@ class GroundStation:
                 events.append(Event(t, GROUND_STATION, "assembly_failed", self._detail))
                 return events
             self._retransmissions += 1
-            events.append(Event(t, GROUND_STATION, "retransmit",
-                                f"attempt {self._retransmissions}/{self.max_retransmissions} to aircraft {names}"))
+            events.append(Event(
+                t, GROUND_STATION, "retransmit",
+                f"attempt {self._retransmissions}/{self.max_retransmissions} to aircraft {names}"))
             self._send(t, silent, events)
         return events
 

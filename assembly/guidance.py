@@ -57,7 +57,8 @@ from simbase.angles import wrap_pi_scalar as _wrap
 __all__ = ["FleetGuidance", "GuidanceOutput", "right_of_way_force", "blend_field", "blend_field_kernel",
            "phase_laws", "phase_laws_kernel", "finish_commands", "finish_commands_kernel"]
 
-_PA, _HOLD, _ACC, _TIGHT = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING), int(Phase.ACCOMPANYING), int(Phase.TIGHT)
+_PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
+_ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
 _IV, _IH = int(S.V), int(S.h)
 
 
@@ -185,8 +186,9 @@ def phase_laws(ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fp
     law (5, N) rows [V_c, phi_c, gamma_c, psi_c (NaN = bank only), psi_dir], the masked F (N, 3).
     """
     if method == "numba":
-        return phase_laws_kernel(ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fpa, V_arr, V_acc,
-                                 tc, th0, F, wings_level, standby_field)
+        return phase_laws_kernel(
+            ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fpa, V_arr, V_acc,
+            tc, th0, F, wings_level, standby_field)
     if method != "numpy":
         raise ValueError(f"phase_laws method = {method!r}; expected 'numba' or 'numpy'")
     n = ph.shape[0]
@@ -267,19 +269,22 @@ def finish_commands(V_b, psi_b, gam_b, Fm, law, th0, V_lo, V_hi, max_fp, V0, ste
     slew = V0 is not None
     V0 = V_b if V0 is None else V0
     if method == "numba":
-        return finish_commands_kernel(V_b, psi_b, gam_b, Fm, law, th0, float(V_lo), float(V_hi), float(max_fp),
-                                      slew, V0, float(step))
+        return finish_commands_kernel(
+            V_b, psi_b, gam_b, Fm, law, th0, float(V_lo), float(V_hi), float(max_fp),
+            slew, V0, float(step))
     if method != "numpy":
         raise ValueError(f"finish_commands method = {method!r}; expected 'numba' or 'numpy'")
     phi_c, psi_c, psi_dir = law[1], law[3], wrap_pi(law[4])
     bank_only = np.isnan(psi_c)
     avoiding = bank_only & np.any(Fm != 0.0, axis=1)
     dpsi = wrap_pi(psi_b - psi_dir)
-    psi_out = np.where(avoiding, psi_b, np.where(bank_only, np.nan, wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi)))
+    psi_out = np.where(avoiding, psi_b,
+                       np.where(bank_only, np.nan, wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi)))
     V = np.clip(V_b, V_lo, V_hi)
     if slew:
         V = V0 + np.clip(V - V0, -step, step)
-    return np.column_stack([V, np.where(avoiding, 0.0, phi_c), th0 + np.clip(gam_b, -max_fp, max_fp), psi_out])
+    return np.column_stack([V, np.where(avoiding, 0.0, phi_c), th0 + np.clip(gam_b, -max_fp, max_fp),
+                            psi_out])
 
 
 @numba.njit(cache=True)
@@ -388,7 +393,8 @@ class FleetGuidance:
             raise ValueError(f"start_assembly: {len(paths)} paths for {self.n} aircraft")
         a = np.arange(self.n) if assignment is None else np.asarray(assignment, dtype=int)
         if sorted(a.tolist()) != list(range(self.n)):
-            raise ValueError(f"start_assembly: assignment {a.tolist()}: expected a permutation of 0..{self.n - 1}")
+            raise ValueError(f"start_assembly: assignment {a.tolist()}: "
+                             f"expected a permutation of 0..{self.n - 1}")
         self.loose_offsets_m = np.asarray(self.sc.formation.loose_offsets_m, dtype=float)[a]
         self.tight_offsets_m = np.asarray(self.sc.formation.tight_offsets_m, dtype=float)[a]
         self.tracks = pf.build_tracks(paths, self.sc.path_following.sample_step_m, altitude_profiles)
@@ -534,9 +540,10 @@ class FleetGuidance:
             ph = mach.phase
             V_h = consensus.reference_speed(mach.n_arrived, n if self._all else mach.n_members, self.V_min,
                                             self.V_max)
-        law, Fm = phase_laws(ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m, X,
-                             self.sc.dubins.max_climb_angle_rad, self.altitude_tau_s, bank, head, fpa, V_arr, V_acc,
-                             tc, th0, F, gd.accompany_lateral == "wings_level", gd.standby_field, method=method)
+        law, Fm = phase_laws(
+            ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m, X,
+            self.sc.dubins.max_climb_angle_rad, self.altitude_tau_s, bank, head, fpa, V_arr, V_acc,
+            tc, th0, F, gd.accompany_lateral == "wings_level", gd.standby_field, method=method)
         if self.tactical is not None:
             law, res_events = self._resolve(t, X, Xh, A if known is None else known, law)
             events += res_events

@@ -62,7 +62,8 @@ def step(X: np.ndarray, cmd: np.ndarray, hold_s: float, p: KinematicParams = Kin
     for _ in range(nsub):
         V, phi, theta, psi = X[:, S.V], X[:, S.phi], X[:, S.theta], X[:, S.psi]
         phi_ref = bank_reference(cmd[:, 1], cmd[:, 3], psi, p.K_psi_phi, p.bank_limit_rad)
-        dphi = np.clip((phi_ref - phi) * (1.0 - a_phi), -p.roll_rate_limit_rps * dt, p.roll_rate_limit_rps * dt)
+        dphi = np.clip((phi_ref - phi) * (1.0 - a_phi), -p.roll_rate_limit_rps * dt,
+                       p.roll_rate_limit_rps * dt)
         gamma = theta - p.alpha_trim_rad
         X[:, S.x] += dt * V * np.cos(gamma) * np.cos(psi)
         X[:, S.y] += dt * V * np.cos(gamma) * np.sin(psi)

@@ -74,7 +74,8 @@ class MissionOptions:
             raise ValueError(f"MissionOptions fdm = {self.fdm!r}; expected 'jsbsim' or 'analytic'")
         if not (isinstance(self.duration_s, (int, float)) and math.isfinite(self.duration_s)
                 and 0 < self.duration_s <= MAX_DURATION_S):
-            raise ValueError(f"MissionOptions duration_s = {self.duration_s!r}; expected (0, {MAX_DURATION_S:g}] s")
+            raise ValueError(f"MissionOptions duration_s = {self.duration_s!r}; "
+                             f"expected (0, {MAX_DURATION_S:g}] s")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"MissionOptions seed = {self.seed!r}; expected an integer >= 0")
         if self.topology not in ("variable", "static"):
@@ -214,12 +215,15 @@ class Mission:
         res = allocate(pos, X[:, S.psi], self.points_m, f.heading_rad, radius, sc.dubins.max_climb_angle_rad,
                        sc.allocation.replace(kernels=self.method))
         self.allocation = res
-        events = [(t, 0, "allocation", f"{res.method}: " + ", ".join(f"U{a}->M{p}" for a, p in res.as_dict().items()))]
+        events = [(t, 0, "allocation",
+                   f"{res.method}: " + ", ".join(f"U{a}->M{p}" for a, p in res.as_dict().items()))]
         events += [(t, 0, "allocation_change", c) for c in res.changes]
         for i, path in enumerate(res.paths):
-            events.append((t, i + 1, "path_planned", f"{path.word} {path.length:.0f} m to M{res.assignment[i] + 1}"))
+            events.append((t, i + 1, "path_planned",
+                           f"{path.word} {path.length:.0f} m to M{res.assignment[i] + 1}"))
         for i, j, c in res.exempt_crossings:
-            events.append((t, 0, "paths_cross", f"U{i + 1} and U{j + 1} (fixed) at x = {c.x_m:.0f} m, y = {c.y_m:.0f} m"))
+            events.append((t, 0, "paths_cross",
+                           f"U{i + 1} and U{j + 1} (fixed) at x = {c.x_m:.0f} m, y = {c.y_m:.0f} m"))
         self.paths, stretch_events = self._stretch(t, res.paths)
         events += stretch_events
         profiles, strategic_events = self._strategic_layers(t, X, self.paths)
@@ -234,22 +238,25 @@ class Mission:
         d, sp = self.sc.dubins, self.sc.speeds
         if d.stretch == "none":
             return tuple(paths), []
-        st = stretch_paths(paths, sp.V_min_mps, sp.V_max_mps, d.stretch_margin, grid_step_m=d.stretch_grid_step_m,
-                           tolerance_m=d.stretch_tolerance_m, heading_step_rad=d.stretch_heading_step_rad,
-                           shortlist=d.stretch_shortlist, max_raise=d.stretch_max_raise,
-                           raise_step=d.stretch_raise_step,
-                           crossing_step_m=self.sc.allocation.crossing_step_m)
+        st = stretch_paths(
+            paths, sp.V_min_mps, sp.V_max_mps, d.stretch_margin, grid_step_m=d.stretch_grid_step_m,
+            tolerance_m=d.stretch_tolerance_m, heading_step_rad=d.stretch_heading_step_rad,
+            shortlist=d.stretch_shortlist, max_raise=d.stretch_max_raise,
+            raise_step=d.stretch_raise_step,
+            crossing_step_m=self.sc.allocation.crossing_step_m)
         self.stretch = st
         events = []
         for i in np.flatnonzero(st.stretched):
             p = st.paths[i]
-            events.append((t, int(i) + 1, "path_stretched",
-                           f"{p.word} {p.length:.0f} m (from {paths[i].length:.0f} m; target {st.target_m:.0f} m), "
-                           f"waypoint ({p.waypoint[0]:.0f}, {p.waypoint[1]:.0f}) m, {p.detour_m:.0f} m from "
-                           f"the path's middle"))
+            events.append((
+                t, int(i) + 1, "path_stretched",
+                f"{p.word} {p.length:.0f} m (from {paths[i].length:.0f} m; target {st.target_m:.0f} m), "
+                f"waypoint ({p.waypoint[0]:.0f}, {p.waypoint[1]:.0f}) m, {p.detour_m:.0f} m from "
+                f"the path's middle"))
         for i in np.flatnonzero((np.array([p.length for p in paths]) < st.target_m) & ~st.stretched):
-            events.append((t, int(i) + 1, "path_not_stretched", f"no detour of {paths[i].length:.0f} m reaches "
-                                                                 f"{st.target_m:.0f} m within the window"))
+            events.append((t, int(i) + 1, "path_not_stretched",
+                           f"no detour of {paths[i].length:.0f} m reaches "
+                           f"{st.target_m:.0f} m within the window"))
         return st.paths, events
 
     def _strategic_layers(self, t: float, X: np.ndarray, paths, aircraft=None):
@@ -267,10 +274,11 @@ class Mission:
         sc = self.sc
         L = max(p.length for p in paths)
         horizon = L / sc.speeds.V_min_mps + 60.0
-        plan = plan_layers(paths, X[:, S.V], sc.speeds.V_min_mps, sc.speeds.V_max_mps, sc.formation.heading_rad,
-                           av.separation_m, av.vertical_separation_m, sc.dubins.max_climb_angle_rad, horizon,
-                           av.strategic_step_s, av.strategic_rounds, av.layer_spacing_m,
-                           self.params.envelope.altitude_range_m)
+        plan = plan_layers(
+            paths, X[:, S.V], sc.speeds.V_min_mps, sc.speeds.V_max_mps, sc.formation.heading_rad,
+            av.separation_m, av.vertical_separation_m, sc.dubins.max_climb_angle_rad, horizon,
+            av.strategic_step_s, av.strategic_rounds, av.layer_spacing_m,
+            self.params.envelope.altitude_range_m)
         if aircraft is None:
             self.strategic_plan = plan
         events = [(t + 0.0, int(ids[c.i]) + 1, "conflict_predicted",
@@ -287,18 +295,21 @@ class Mission:
             events.append((t, int(ids[c.i]) + 1, "conflict_remaining", f"with U{ids[c.j] + 1} at t = "
                            f"{t + c.t_s:.0f} s: {c.horizontal_m:.0f} m (left to the tactical layer)"))
         climb = sc.dubins.max_climb_angle_rad
-        V_plan, _ = consensus.coordinated_arrival_speed(np.array([p.length for p in paths]), np.ones(len(paths), bool),
-                                                        sc.speeds.V_min_mps, sc.speeds.V_max_mps, method="numpy")
+        V_plan, _ = consensus.coordinated_arrival_speed(
+            np.array([p.length for p in paths]), np.ones(len(paths), bool),
+            sc.speeds.V_min_mps, sc.speeds.V_max_mps, method="numpy")
         for i, (p, off) in enumerate(zip(paths, plan.layers_m)):
             if off != 0.0:  # the planned time away from the path's own altitude profile (> 1 m)
                 s_m = np.linspace(0.0, p.length, 2001)
-                away = np.abs(layered_altitude(s_m, p.length, p.h_start_m, p.h_goal_m, p.h_goal_m + off, climb)
-                              - p.altitude_at(s_m)) > 1.0
+                away = np.abs(
+                    layered_altitude(s_m, p.length, p.h_start_m, p.h_goal_m, p.h_goal_m + off, climb)
+                    - p.altitude_at(s_m)) > 1.0
                 self._transit_s[ids[i]] = float(away.mean() * p.length / V_plan[i])
         if not (plan.layers_m != 0.0).any():
             return None, events
         profiles = [
-            (lambda s, p=p, off=off: layered_altitude(s, p.length, p.h_start_m, p.h_goal_m, p.h_goal_m + off, climb))
+            (lambda s, p=p, off=off: layered_altitude(s, p.length, p.h_start_m, p.h_goal_m,
+                                                      p.h_goal_m + off, climb))
             if off != 0.0 else None for p, off in zip(paths, plan.layers_m)]
         return profiles, events
 
@@ -446,7 +457,8 @@ class Mission:
         if self._crab_rad is None:
             return cmd
         out = cmd.copy()
-        out[:, 0] = np.clip(cmd[:, 0] - self._ground_minus_air, self.sc.speeds.V_min_mps, self.sc.speeds.V_max_mps)
+        out[:, 0] = np.clip(cmd[:, 0] - self._ground_minus_air, self.sc.speeds.V_min_mps,
+                            self.sc.speeds.V_max_mps)
         out[:, 3] = cmd[:, 3] - self._crab_rad  # NaN (bank only) stays NaN
         return out
 
@@ -540,13 +552,15 @@ class Mission:
     def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
         """Links of G2 made and lost (weight crossing ``[outputs] link_event_weight``), field on/off."""
         events = []
-        linked, active = topology.link_state(topo.A2, self.sc.outputs.link_event_weight, F, method=self.method)
+        linked, active = topology.link_state(topo.A2, self.sc.outputs.link_event_weight, F,
+                                             method=self.method)
         if not np.array_equal(linked, self._links):  # the Python loop only when a link changes
             changed = np.argwhere(np.triu(linked != self._links, 1))
             for i, j in changed:
                 what = "link_made" if linked[i, j] else "link_lost"
-                events.append((t, 0, what, f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
-                                           f"at {topo.distances_m[i, j]:.0f} m"))
+                events.append((t, 0, what,
+                               f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
+                               f"at {topo.distances_m[i, j]:.0f} m"))
         self._links = linked
         if not np.array_equal(active, self._apf_active):
             for i in np.flatnonzero(active != self._apf_active):
@@ -565,9 +579,11 @@ class Mission:
              "eso": self.opt.eso, "n_aircraft": n, "sim_time_s": sim_t, "wall_time_s": wall_s,
              "realtime_factor": sim_t / wall_s if wall_s > 0 else None}
         s.update(fault)
-        s["ground_station"] = {"status": self.ground.status, "retransmissions": int(self.ground.retransmissions),
-                               "ack_time_s": {str(i + 1): _num(v) for i, v in enumerate(self.ground.ack_time_s)}}
-        s["assignment"] = ({str(a): p for a, p in self.allocation.as_dict().items()} if self.allocation else {})
+        s["ground_station"] = {
+            "status": self.ground.status, "retransmissions": int(self.ground.retransmissions),
+            "ack_time_s": {str(i + 1): _num(v) for i, v in enumerate(self.ground.ack_time_s)}}
+        s["assignment"] = ({str(a): p for a, p in self.allocation.as_dict().items()}
+                           if self.allocation else {})
         s["arrival_times_s"] = {str(i + 1): _num(v) for i, v in enumerate(mach.arrival_time_s)}
         s["phase_start_s"] = {name.lower(): _num(mach.fleet_phase_start_s.get(p))
                               for name, p in (("POINT_ASSEMBLY", Phase.POINT_ASSEMBLY),
@@ -606,8 +622,9 @@ class Mission:
             s["avoidance"] = {
                 "method": "layered",
                 "conflicts_predicted": len(plan.predicted) if plan else 0,
-                "conflicts_resolved_strategic": (len(plan.predicted) - len({(c.i, c.j) for c in plan.remaining}
-                                                                          & {(c.i, c.j) for c in plan.predicted}))
+                "conflicts_resolved_strategic": (
+                    len(plan.predicted)
+                    - len({(c.i, c.j) for c in plan.remaining} & {(c.i, c.j) for c in plan.predicted}))
                 if plan else 0,
                 "conflicts_remaining_strategic": len(plan.remaining) if plan else 0,
                 "transit_layers_m": {str(i + 1): float(v) for i, v in enumerate(plan.layers_m) if v != 0.0}
@@ -666,8 +683,9 @@ class Mission:
             if np.ptp(a, axis=0).max() > math.pi:  # an angle a whole turn apart (psi is not wrapped)
                 a = a[0] + consensus.wrap_pi(a - a[0])
             att.append(float(np.max(np.abs(consensus.wrap_pi(a - a.mean(axis=0))))))
-        return {"final_formation_rms_error_m": float(np.mean(errs)), "final_speed_spread_mps": float(np.mean(vs)),
-                "final_attitude_spread_rad": float(np.mean(att))}
+        return {
+            "final_formation_rms_error_m": float(np.mean(errs)), "final_speed_spread_mps": float(np.mean(vs)),
+            "final_attitude_spread_rad": float(np.mean(att))}
 
     def extra_outputs(self) -> dict[str, str]:
         """Files beyond the recorder's: ``{file name: text}`` (``graph.csv`` with a network model)."""

@@ -90,8 +90,9 @@ class FleetTracks:
 
     @functools.cached_property
     def packed(self) -> np.ndarray:
-        """(7, N, M) C-contiguous stack of x, y, h, psi, s, kappa, gamma: one argument for the numba kernel."""
-        return np.ascontiguousarray(np.stack([self.x, self.y, self.h, self.psi, self.s, self.kappa, self.gamma]))
+        """(7, N, M) C-contiguous stack of x, y, h, psi, s, kappa, gamma: one argument for the kernel."""
+        return np.ascontiguousarray(np.stack([self.x, self.y, self.h, self.psi, self.s, self.kappa,
+                                              self.gamma]))
 
     @functools.cached_property
     def min_ds_m(self) -> float:
@@ -125,7 +126,8 @@ def build_tracks(paths: Sequence[DubinsPath], step_m: float = 20.0, altitude_pro
             h, gam = p.altitude_at(s), np.full(s.size, p.flight_path_angle_rad)
         else:
             h = np.asarray(fn(s), dtype=float)
-            gam = np.append(np.arctan2(np.diff(h), np.maximum(np.diff(s), 1e-9)), 0.0) if s.size > 1 else np.zeros(1)
+            gam = (np.append(np.arctan2(np.diff(h), np.maximum(np.diff(s), 1e-9)), 0.0) if s.size > 1
+                   else np.zeros(1))
         cols.append((s, pose, h, kap, gam, p))
     m = max(c[0].size for c in cols) + 1
     n = len(paths)
@@ -137,7 +139,8 @@ def build_tracks(paths: Sequence[DubinsPath], step_m: float = 20.0, altitude_pro
         out["x"][i, :k], out["y"][i, :k], out["psi"][i, :k] = pose[:, 0], pose[:, 1], pose[:, 2]
         out["h"][i, :k], out["s"][i, :k], out["kappa"][i, :k], out["gamma"][i, :k] = h, s, kap, gam
         out["x"][i, k:], out["y"][i, k:] = xe + _FAR_M * math.cos(pe), ye + _FAR_M * math.sin(pe)
-        out["psi"][i, k:], out["h"][i, k:], out["s"][i, k:], out["kappa"][i, k:] = pe, h[-1], p.length + _FAR_M, 0.0
+        out["psi"][i, k:], out["h"][i, k:] = pe, h[-1]
+        out["s"][i, k:], out["kappa"][i, k:] = p.length + _FAR_M, 0.0
         out["gamma"][i, k - 1:] = 0.0  # the straight continuation is level, at the point's altitude
         nv[i], L[i] = k, p.length
         ds[i] = s[1] - s[0] if k > 1 else step_m
@@ -158,7 +161,8 @@ class FollowCommand(NamedTuple):
 
 
 def follow(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray, speed_mps: np.ndarray,
-           gains: PathFollowerGains, s_prev_m: np.ndarray | None = None, method: str = "numba") -> FollowCommand:
+           gains: PathFollowerGains, s_prev_m: np.ndarray | None = None,
+           method: str = "numba") -> FollowCommand:
     """One guidance step of the path follower for all aircraft.
 
     Parameters
@@ -205,7 +209,8 @@ def follow(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray
     ax, ay = tracks.x[r2, ja], tracks.y[r2, ja]
     bx, by = tracks.x[r2, jb], tracks.y[r2, jb]
     ux, uy = bx - ax, by - ay
-    t = np.clip(((p[:, 0:1] - ax) * ux + (p[:, 1:2] - ay) * uy) / np.maximum(ux * ux + uy * uy, 1e-12), 0.0, 1.0)
+    t = np.clip(((p[:, 0:1] - ax) * ux + (p[:, 1:2] - ay) * uy) / np.maximum(ux * ux + uy * uy, 1e-12),
+                0.0, 1.0)
     qx, qy = ax + t * ux, ay + t * uy
     pick = np.argmin((p[:, 0:1] - qx) ** 2 + (p[:, 1:2] - qy) ** 2, axis=1)
     a, b, tt = ja[rows, pick], jb[rows, pick], t[rows, pick]
@@ -301,4 +306,5 @@ def arrival_time_s(tracks: FleetTracks, s_m, speed_mps) -> np.ndarray:
 
 def speed_for_arrival(remaining_m, time_to_go_s: float, v_min_mps: float, v_max_mps: float) -> np.ndarray:
     """Speed that arrives in ``time_to_go_s`` (common arrival), clipped to [v_min, v_max]."""
-    return np.clip(np.asarray(remaining_m, dtype=float) / max(float(time_to_go_s), 1e-9), v_min_mps, v_max_mps)
+    return np.clip(np.asarray(remaining_m, dtype=float) / max(float(time_to_go_s), 1e-9),
+                   v_min_mps, v_max_mps)

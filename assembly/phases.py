@@ -63,7 +63,8 @@ class PhaseMachine:
             raise ValueError(f"PhaseMachine method = {method!r}; expected 'numba' or 'numpy'")
         self.method = method
         if int(n) != scenario.n:
-            raise ValueError(f"PhaseMachine: n = {n} but scenario {scenario.name!r} has {scenario.n} aircraft")
+            raise ValueError(f"PhaseMachine: n = {n} but scenario {scenario.name!r} "
+                             f"has {scenario.n} aircraft")
         self.n = int(n)
         self.cfg = scenario.phases
         self.formation = scenario.formation
@@ -295,7 +296,8 @@ class PhaseMachine:
             if t - self._complete_since_s >= self.cfg.complete_hold_s:
                 self._set(t, self.members, Phase.COMPLETE, events)
                 self.completions_s.append(t)
-                events.append((t, 0, "complete", f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
+                events.append((t, 0, "complete",
+                               f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
         else:
             self._complete_since_s = None
 

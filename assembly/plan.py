@@ -52,7 +52,8 @@ def plan(sc) -> dict:
     fixed = dict(sc.allocation.fixed)
     table = PathTable(pos, yaw, pts, heading, radius, climb, sc.allocation)
     results = {
-        "paper": allocate(pos, yaw, pts, heading, radius, climb, sc.allocation.replace(method="paper"), table=table),
+        "paper": allocate(pos, yaw, pts, heading, radius, climb, sc.allocation.replace(method="paper"),
+                          table=table),
         "optimal": allocate(pos, yaw, pts, heading, radius, climb, sc.allocation.replace(method="optimal"),
                             table=table),
     }
@@ -88,9 +89,10 @@ def _describe(res: AllocationResult, fixed: dict) -> dict:
     approaches = []
     for i, j in itertools.combinations(range(n), 2):
         a = closest_approach(res.paths[i], res.paths[j], ARRIVAL_SPEED_MPS, ARRIVAL_SPEED_MPS, APPROACH_DT_S)
-        approaches.append({"aircraft": [i + 1, j + 1], "distance_m": round(a.distance_m, 3), "t_s": round(a.t_s, 3),
-                           "position_a_m": [round(v, 3) for v in a.position_a_m],
-                           "position_b_m": [round(v, 3) for v in a.position_b_m]})
+        approaches.append({
+            "aircraft": [i + 1, j + 1], "distance_m": round(a.distance_m, 3), "t_s": round(a.t_s, 3),
+            "position_a_m": [round(v, 3) for v in a.position_a_m],
+            "position_b_m": [round(v, 3) for v in a.position_b_m]})
     fixed_pairs = []
     fx = sorted(a - 1 for a in fixed)
     for i, j in itertools.combinations(fx, 2):
@@ -109,11 +111,13 @@ def _describe(res: AllocationResult, fixed: dict) -> dict:
 
 # ------------------------------------------------------------------------------ output
 def _allocation_csv(res: AllocationResult, pos, pts) -> str:
-    lines = ["aircraft,point,word,length_m,arrival_s_at_150,start_x_m,start_y_m,start_h_m,point_x_m,point_y_m,point_h_m"]
+    lines = ["aircraft,point,word,length_m,arrival_s_at_150,"
+             "start_x_m,start_y_m,start_h_m,point_x_m,point_y_m,point_h_m"]
     for i, p in enumerate(res.paths):
         k = int(res.assignment[i])
         lines.append(f"{i + 1},{k + 1},{p.word},{p.length:.3f},{p.length / ARRIVAL_SPEED_MPS:.3f},"
-                     f"{pos[i, 0]:.3f},{pos[i, 1]:.3f},{pos[i, 2]:.3f},{pts[k, 0]:.3f},{pts[k, 1]:.3f},{pts[k, 2]:.3f}")
+                     f"{pos[i, 0]:.3f},{pos[i, 1]:.3f},{pos[i, 2]:.3f},"
+                     f"{pts[k, 0]:.3f},{pts[k, 1]:.3f},{pts[k, 2]:.3f}")
     return "\n".join(lines) + "\n"
 
 
@@ -123,8 +127,9 @@ def _paths_csv(res: AllocationResult) -> str:
         s = p.arc_lengths(CSV_STEP_M)
         pose, h = p.pose_at(s), p.altitude_at(s)
         k = int(res.assignment[i]) + 1
-        lines.extend(f"{i + 1},{k},{s[m]:.3f},{s[m] / ARRIVAL_SPEED_MPS:.3f},{pose[m, 0]:.3f},{pose[m, 1]:.3f},"
-                     f"{h[m]:.3f},{pose[m, 2] * RAD_TO_DEG:.4f}" for m in range(s.size))
+        lines.extend(
+            f"{i + 1},{k},{s[m]:.3f},{s[m] / ARRIVAL_SPEED_MPS:.3f},{pose[m, 0]:.3f},{pose[m, 1]:.3f},"
+            f"{h[m]:.3f},{pose[m, 2] * RAD_TO_DEG:.4f}" for m in range(s.size))
     return "\n".join(lines) + "\n"
 
 
@@ -179,7 +184,8 @@ def write_outputs(planned: dict, out_dir: Path, sc) -> list[Path]:
                                                              dict(sc.allocation.fixed)))):
             atomic_write_bytes(out_dir / fname, data)
             written.append(out_dir / fname)
-    atomic_write_bytes(out_dir / "plan.json", (json.dumps(planned["doc"], indent=2, sort_keys=True) + "\n").encode())
+    atomic_write_bytes(out_dir / "plan.json",
+                       (json.dumps(planned["doc"], indent=2, sort_keys=True) + "\n").encode())
     written.append(out_dir / "plan.json")
     return written
 
@@ -187,12 +193,15 @@ def write_outputs(planned: dict, out_dir: Path, sc) -> list[Path]:
 def _summary(doc: dict) -> str:
     lines = [f"turn radius {doc['turn_radius_m']:.0f} m; points {doc['assembly_points_m']}"]
     for name, a in doc["allocations"].items():
-        lines.append(f"{name}: {a['assignment']} feasible={a['feasible']} total {a['total_length_m'] / 1000:.1f} km, "
-                     f"last arrival {a['max_arrival_s']:.0f} s")
+        lines.append(
+            f"{name}: {a['assignment']} feasible={a['feasible']} total {a['total_length_m'] / 1000:.1f} km, "
+            f"last arrival {a['max_arrival_s']:.0f} s")
         for fp in a["fixed_pairs"]:
             ca = fp["closest_approach"]
-            where = "; ".join(f"cross at x={c['x_m']:.0f}, y={c['y_m']:.0f} m" for c in fp["crossings"]) or "no crossing"
-            lines.append(f"  fixed {fp['aircraft']}: {where}; closest {ca['distance_m']:.0f} m at t={ca['t_s']:.0f} s")
+            where = ("; ".join(f"cross at x={c['x_m']:.0f}, y={c['y_m']:.0f} m" for c in fp["crossings"])
+                     or "no crossing")
+            lines.append(f"  fixed {fp['aircraft']}: {where}; "
+                         f"closest {ca['distance_m']:.0f} m at t={ca['t_s']:.0f} s")
     return "\n".join(lines)
 
 

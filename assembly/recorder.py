@@ -12,10 +12,10 @@ valid files:
     numbered 1..N; phase by name).
 ``topology.csv``
     ``t, i, j, distance, weight, in_g1`` (distance: the true distance of the pair) per step
-    for every ordered pair i != j that is in G1 or within R_c (``topology_log="sparse"``, the default) or for every pair
-    (``"all"``); 1-based, ``in_g1`` 0/1. Row (i, j) holds entry ``[i-1, j-1]`` of the
-    matrices given to :meth:`Recorder.record_step`, in the caller's convention (the
-    mission's ``A[i, j]``: aircraft i receives from j).
+    for every ordered pair i != j that is in G1 or within R_c (``topology_log="sparse"``, the
+    default) or for every pair (``"all"``); 1-based, ``in_g1`` 0/1. Row (i, j) holds entry
+    ``[i-1, j-1]`` of the matrices given to :meth:`Recorder.record_step`, in the caller's
+    convention (the mission's ``A[i, j]``: aircraft i receives from j).
 ``events.csv``
     ``t, aircraft, event, detail`` (aircraft 0 = ground station / fleet).
 ``summary.json``
@@ -152,7 +152,8 @@ class Recorder:
                  topology_log: str = "sparse", capacity_steps: int = 256, method: str = "numba"):
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"Recorder n = {n!r}; expected an integer number of aircraft >= 1")
-        if isinstance(capacity_steps, bool) or not isinstance(capacity_steps, (int, np.integer)) or capacity_steps < 1:
+        if (isinstance(capacity_steps, bool) or not isinstance(capacity_steps, (int, np.integer))
+                or capacity_steps < 1):
             raise ValueError(f"Recorder capacity_steps = {capacity_steps!r}; expected an integer >= 1")
         if topology_log not in ("sparse", "all"):
             raise ValueError(f"Recorder topology_log = {topology_log!r}; expected 'sparse' or 'all'")
@@ -220,7 +221,8 @@ class Recorder:
                                    ("weight", weight, (n, n)),
                                    ("in_g1", in_g1, (n, n))):
                 if np.shape(a) != shape:
-                    raise ValueError(f"Recorder.record_step {name}: expected shape {shape}, got {np.shape(a)}")
+                    raise ValueError(f"Recorder.record_step {name}: expected shape {shape}, "
+                                     f"got {np.shape(a)}")
         k = len(self._t)
         self._t.append(t_s)
         self._phase.append(phase)
@@ -618,7 +620,8 @@ def _phase_name_table(phase_names, phase: np.ndarray) -> np.ndarray:
     table = np.array([items.get(k, "") for k in range(size)], dtype=object)
     for k, name in items.items():
         if "," in name or "\n" in name or '"' in name:
-            raise ValueError(f"Recorder.write phase_names[{k}] = {name!r}; a phase name may not contain , \" or newline")
+            raise ValueError(f"Recorder.write phase_names[{k}] = {name!r}; "
+                             "a phase name may not contain , \" or newline")
     return table
 
 

@@ -95,5 +95,6 @@ def run_mission(scenario="paper", fdm: str = "analytic", *, duration_s: float | 
     mission = Mission(sc, opt)
     summary = mission.run(None if out_dir is None else Path(out_dir))
     rec = mission.recorder
-    return MissionResult(summary=summary, trajectory=rec.trajectory_frame(PHASE_NAMES), topology=rec.topology_frame(),
-                         events=rec.events_frame(), out_dir=None if out_dir is None else Path(out_dir))
+    return MissionResult(
+        summary=summary, trajectory=rec.trajectory_frame(PHASE_NAMES), topology=rec.topology_frame(),
+        events=rec.events_frame(), out_dir=None if out_dir is None else Path(out_dir))

@@ -33,10 +33,12 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--fdm", choices=("jsbsim", "analytic"), default="jsbsim",
                    help="flight-dynamics backend (default: jsbsim)")
-    p.add_argument("--scenario", default="paper", help="scenario name in data/scenarios or a TOML path (default: paper)")
+    p.add_argument("--scenario", default="paper",
+                   help="scenario name in data/scenarios or a TOML path (default: paper)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
     p.add_argument("--duration", type=float, default=None, help="simulated time, s (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=None, help="random seed for message loss (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="random seed for message loss (default: the scenario's)")
     p.add_argument("--topology", choices=("variable", "static"), default=None,
                    help="variable: G1 + distance-based G2 (paper); static: G1 only (ablation)")
     p.add_argument("--turbulence", choices=("none", "light", "moderate", "severe"), default=None,
@@ -88,21 +90,25 @@ class ProgressBar:
 
 def summary_screen(summary: dict) -> str:
     """The one-screen human summary printed at the end of a run."""
-    lines = [f"status            {summary['status']}" + (f"  ({summary['reason']})" if summary.get("reason") else ""),
+    reason = f"  ({summary['reason']})" if summary.get("reason") else ""
+    lines = [f"status            {summary['status']}" + reason,
              f"fdm / scenario    {summary['fdm']} / {summary['scenario']}   seed {summary['seed']}",
              f"sim / wall time   {summary['sim_time_s']:.1f} s / {summary['wall_time_s']:.1f} s"
              f"  ({summary['realtime_factor']:.0f}x real time)"]
     if summary.get("assignment"):
-        lines.append("assignment        " + ", ".join(f"U{k}->M{v}" for k, v in summary["assignment"].items()))
+        lines.append("assignment        "
+                     + ", ".join(f"U{k}->M{v}" for k, v in summary["assignment"].items()))
     arr = summary.get("arrival_times_s") or {}
     if arr:
         lines.append("arrivals (s)      " + ", ".join(f"U{k} {v:.1f}" if v is not None else f"U{k} -"
                                                  for k, v in arr.items()))
     ps = summary.get("phase_start_s") or {}
-    lines.append("phase starts (s)  " + ", ".join(f"{k} {v:.1f}" if v is not None else f"{k} -" for k, v in ps.items()))
+    lines.append("phase starts (s)  "
+                 + ", ".join(f"{k} {v:.1f}" if v is not None else f"{k} -" for k, v in ps.items()))
     if summary.get("min_separation_m") is not None:
-        lines.append(f"min separation    {summary['min_separation_m']:.1f} m  (pair {summary['min_separation_pair']}"
-                     f" at t = {summary['min_separation_t']:.1f} s); collisions: {len(summary.get('collisions', []))}")
+        lines.append(
+            f"min separation    {summary['min_separation_m']:.1f} m  (pair {summary['min_separation_pair']}"
+            f" at t = {summary['min_separation_t']:.1f} s); collisions: {len(summary.get('collisions', []))}")
     for key, label, unit in (("final_formation_rms_error_m", "formation RMS err", "m"),
                              ("final_speed_spread_mps", "speed spread", "m/s"),
                              ("final_attitude_spread_rad", "attitude spread", "rad")):
@@ -148,8 +154,10 @@ def parse_overrides(items) -> dict:
 
 def check_args(args) -> None:
     """Every argument checked before anything runs (exit status 2 on a mistake)."""
-    if args.duration is not None and not (math.isfinite(args.duration) and 0 < args.duration <= MAX_DURATION_S):
-        raise UsageError(f"--duration {args.duration}: expected a simulated time in (0, {MAX_DURATION_S:g}] s")
+    if args.duration is not None and not (math.isfinite(args.duration)
+                                          and 0 < args.duration <= MAX_DURATION_S):
+        raise UsageError(f"--duration {args.duration}: "
+                         f"expected a simulated time in (0, {MAX_DURATION_S:g}] s")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed {args.seed}: expected an integer >= 0")
 
@@ -184,7 +192,8 @@ def _main(args) -> int:
             eso=not args.no_eso,
             plots=not args.no_plots,
         )
-        out_dir = check_out_dir(args.out if args.out is not None else default_out_dir(args.scenario, args.fdm))
+        out_dir = check_out_dir(args.out if args.out is not None
+                                else default_out_dir(args.scenario, args.fdm))
         check_compatible(scenario, options)
     except (ScenarioError, UsageError) as exc:
         print(f"error: {exc}", file=sys.stderr)

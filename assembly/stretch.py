@@ -137,7 +137,10 @@ class DetourPath:
         return out[0] if scalar else out
 
     def altitude_at(self, s_m) -> np.ndarray:
-        """Altitude (m) at arc length(s) ``s_m``, linear from h_start_m to h_goal_m; constant beyond the ends."""
+        """Altitude (m) at arc length(s) ``s_m``.
+
+        Linear from h_start_m to h_goal_m; constant beyond the ends.
+        """
         s = np.asarray(s_m, dtype=float)
         if self.length <= 0.0:
             return np.full(s.shape, self.h_goal_m)
@@ -178,7 +181,8 @@ def detour_path(path: DubinsPath, waypoint_xy_m, heading_rad: float) -> DetourPa
     first = shortest_path((sx, sy, spsi), w, r)
     second = shortest_path(w, (gx, gy, gpsi), r)
     mx, my, _ = np.asarray(path.pose_at(0.5 * path.length)).reshape(-1)
-    return DetourPath(first, second, float(path.h_start_m), float(path.h_goal_m), math.hypot(wx - mx, wy - my))
+    return DetourPath(first, second, float(path.h_start_m), float(path.h_goal_m),
+                      math.hypot(wx - mx, wy - my))
 
 
 def stretch_target_m(lengths_m: np.ndarray, V_min: float, V_max: float, margin: float) -> float:
@@ -266,7 +270,8 @@ class _WaypointGrid:
             top = hb
             while Lb - target_m > tolerance_m and b - a > 1e-9:
                 lam = 0.5 * (a + b)
-                (Lm,), (hm,) = _shortest_through(self.path, (self.M + lam * (W[k] - self.M))[None, :], self.heads)
+                (Lm,), (hm,) = _shortest_through(self.path, (self.M + lam * (W[k] - self.M))[None, :],
+                                                 self.heads)
                 if Lm >= target_m:
                     b, Lb, hb = lam, Lm, hm
                 else:
@@ -287,9 +292,9 @@ class StretchResult(NamedTuple):
 
 
 def stretch_paths(paths: Sequence[DubinsPath], V_min: float, V_max: float, margin: float,
-                  grid_step_m: float = 1000.0, tolerance_m: float = 0.1, heading_step_rad: float = math.radians(10.0),
-                  shortlist: int = 8, max_raise: float = 0.5, raise_step: float = 0.05,
-                  crossing_step_m: float = 50.0) -> StretchResult:
+                  grid_step_m: float = 1000.0, tolerance_m: float = 0.1,
+                  heading_step_rad: float = math.radians(10.0), shortlist: int = 8, max_raise: float = 0.5,
+                  raise_step: float = 0.05, crossing_step_m: float = 50.0) -> StretchResult:
     """Stretch every path shorter than the target (module docstring).
 
     The window is [L_target, L_max]. Where a path has no detour in it (a short path next to its
@@ -315,8 +320,9 @@ def stretch_paths(paths: Sequence[DubinsPath], V_min: float, V_max: float, margi
     -------
     StretchResult
     """
-    for name, v in (("grid_step_m", grid_step_m), ("tolerance_m", tolerance_m), ("crossing_step_m", crossing_step_m),
-                    ("heading_step_rad", heading_step_rad), ("raise_step", raise_step)):
+    for name, v in (("grid_step_m", grid_step_m), ("tolerance_m", tolerance_m),
+                    ("crossing_step_m", crossing_step_m), ("heading_step_rad", heading_step_rad),
+                    ("raise_step", raise_step)):
         if not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"stretch_paths: {name} = {v!r}; expected a number > 0")
     for name, v in (("margin", margin), ("max_raise", max_raise)):

@@ -70,7 +70,8 @@ class TopologyParams(Section):
                           "optionally \"+hub\" (aircraft 1 also broadcasts to all)",
                           kind="custom", parse=_parse_g1,
                           type_text="edges or string", default_text='"paper"')
-    c0: float = param(15.0, "steepness c0 of f(z) (Section 4)", unit="1", lo=0.0, lo_open=True, source="paper")
+    c0: float = param(15.0, "steepness c0 of f(z) (Section 4)", unit="1", lo=0.0, lo_open=True,
+                      source="paper")
     comm_radius_m: float = param(1800.0, "communication radius R_c (Section 4)", unit="m", lo=0.0,
                                  lo_open=True, source="paper")
     h: float = param(9.0, "offset h of f(z) (Section 4)", unit="1", source="paper")
@@ -141,7 +142,8 @@ def belief_distances(X: np.ndarray, Xh: np.ndarray) -> np.ndarray:
 
 
 def adjacency(X: np.ndarray, g1: np.ndarray, params: TopologyParams, variable: bool = True,
-              Xh: np.ndarray | None = None, heard: np.ndarray | None = None, method: str = "numba") -> Topology:
+              Xh: np.ndarray | None = None, heard: np.ndarray | None = None,
+              method: str = "numba") -> Topology:
     """The graphs G1, G2 and G = G1 + G2 at one instant (Section 3.1).
 
     Parameters

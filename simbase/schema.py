@@ -245,7 +245,8 @@ def _check_value(f: dataclasses.Field, v, n: int | None = None):
         return bool(v)
     if kind == "str":
         if not isinstance(v, str):
-            raise FieldError(key, v, "a string" + (f": one of {', '.join(m['choices'])}" if m["choices"] else ""))
+            one_of = f": one of {', '.join(m['choices'])}" if m["choices"] else ""
+            raise FieldError(key, v, "a string" + one_of)
         if m["choices"] and v not in m["choices"]:
             raise FieldError(key, v, f"one of {', '.join(repr(c) for c in m['choices'])}")
         return v
@@ -284,7 +285,8 @@ def _shape_text(shape) -> str:
 
 def _check_array(f, key, v, n):
     shape = tuple(n if (s == "N" and n is not None) else s for s in f.metadata["shape"])
-    expected = f"numbers of shape {_shape_text(f.metadata['shape'])}" + (f" with N = {n}" if n is not None else "")
+    expected = (f"numbers of shape {_shape_text(f.metadata['shape'])}"
+                + (f" with N = {n}" if n is not None else ""))
 
     def walk(x, depth, path):
         if depth == len(shape):
@@ -391,12 +393,14 @@ def load_section(cls, table: Any, section: str, file: Path | str, *, n: int | No
     for key, value in table.items():
         f = by_key.get(key)
         if f is None:
-            valid = ", ".join(sorted(file_key(g) for g in fields.values() if file_key(g) not in (exclude or {})))
+            valid = ", ".join(sorted(file_key(g) for g in fields.values()
+                                     if file_key(g) not in (exclude or {})))
             raise ConfigError(f"{where} {key}: unknown key (expected one of: {valid})")
         if exclude and (key in exclude or f.name in exclude):
             raise ConfigError(f"{where} {key}: {exclude.get(key) or exclude.get(f.name)}")
         if f.name in given:
-            raise ConfigError(f"{where} {key}: given together with {given[f.name]}; expected only one of them")
+            raise ConfigError(f"{where} {key}: given together with {given[f.name]}; "
+                              "expected only one of them")
         given[f.name] = key
         if key != f.name and f.metadata.get("file_unit") == "deg":
             value = _from_degrees(f, key, value, where)

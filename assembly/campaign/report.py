@@ -371,8 +371,9 @@ def write_report(
         dd = p.get(f"mean_distance_to_arrival_m_{b}_minus_{a}")
         if dt or dd:
             lines.append(
-                f"Where both have the value, time to complete {b} − {a}: median {_fmt((dt or {}).get('median'))} s "
-                f"(p95 {_fmt((dt or {}).get('p95'))} s); mean distance flown to the assembly points {b} − {a}: "
+                f"Where both have the value, time to complete {b} − {a}: "
+                f"median {_fmt((dt or {}).get('median'))} s (p95 {_fmt((dt or {}).get('p95'))} s); "
+                f"mean distance flown to the assembly points {b} − {a}: "
                 f"median {_fmt((dd or {}).get('median'))} m (p95 {_fmt((dd or {}).get('p95'))} m).")
         lines.append("")
     if spec.sweep is not None:

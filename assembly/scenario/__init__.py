@@ -129,10 +129,11 @@ class AircraftSet(Section):
     speed_mps: np.ndarray = param(doc="start true airspeeds, inside [V_min, V_max]", unit="m/s", kind="array",
                                   shape=("N",), lo=0.0, lo_open=True, required=True)
     model: str = param("a4", "aircraft data file in data/aircraft", choices=tuple(available_aircraft()))
-    start_conflict_horizon_s: float = param(6.0, "starts whose straight-line motion brings a pair within z_min "
-                                            "sooner than this are rejected: from a standing start the A4 needs "
-                                            "about 6 s to open z_min (roll-in 1.5 s, then 40 deg bank by both; "
-                                            "or 8 deg climb and descent after 2 s)", unit="s", lo=0.0, hi=60.0)
+    start_conflict_horizon_s: float = param(
+        6.0, "starts whose straight-line motion brings a pair within z_min "
+        "sooner than this are rejected: from a standing start the A4 needs "
+        "about 6 s to open z_min (roll-in 1.5 s, then 40 deg bank by both; "
+        "or 8 deg climb and descent after 2 s)", unit="s", lo=0.0, hi=60.0)
 
     def check(self):
         n = self.position_m.shape[0]
@@ -165,20 +166,24 @@ class Speeds(Section):
 class GroundStationParams(Section):
     """``[ground_station]``: the assembly-command protocol of Section 2.1 (its numbers are choices)."""
 
-    loss_probability: float = param(0.2, "each command and each acknowledgement is lost with this probability",
-                                    unit="1", lo=0.0, hi=0.99)
-    retransmit_interval_s: float = param(1.0, "the station retransmits to silent aircraft this often", unit="s",
-                                         lo=0.0, hi=600.0, lo_open=True)
+    loss_probability: float = param(
+        0.2, "each command and each acknowledgement is lost with this probability",
+        unit="1", lo=0.0, hi=0.99)
+    retransmit_interval_s: float = param(
+        1.0, "the station retransmits to silent aircraft this often", unit="s",
+        lo=0.0, hi=600.0, lo_open=True)
     max_retransmissions: int = param(10, "then the run ends \"failed\"", unit="1", lo=0, hi=10000)
     id_assignment_delay_s: float = param(0.5, "time from the last acknowledgement to the identifiers",
                                          unit="s", lo=0.0, hi=600.0)
-    ack_delay_steps: int = param(1, "guidance steps from an acknowledgement to its arrival at the station "
-                                 "(link = comms: from the command's reception to the acknowledgement's sending)",
-                                 unit="1", lo=1, hi=1000)
-    link: str = param("own", "own: each message lost with loss_probability, instantaneous (the paper's text); "
-                      "comms: the station's messages also go through the [comms] message layer (its loss model, "
-                      "latency, jitter and the aircraft's silent intervals; assembly.comms.StationLinks)",
-                      choices=("own", "comms"))
+    ack_delay_steps: int = param(
+        1, "guidance steps from an acknowledgement to its arrival at the station "
+        "(link = comms: from the command's reception to the acknowledgement's sending)",
+        unit="1", lo=1, hi=1000)
+    link: str = param(
+        "own", "own: each message lost with loss_probability, instantaneous (the paper's text); "
+        "comms: the station's messages also go through the [comms] message layer (its loss model, "
+        "latency, jitter and the aircraft's silent intervals; assembly.comms.StationLinks)",
+        choices=("own", "comms"))
 
 
 _SQRT2 = math.sqrt(2.0)
@@ -198,23 +203,28 @@ class Formation(Section):
 
     reference_point_m: tuple = param((5000.0, 0.0, 3000.0), "M0, the geometric centre of the assembly points "
                                      "(Section 4)", unit="m", length=3, source="paper")
-    heading_rad: float = param(0.0, "formation heading (from north towards east); must be the heading of "
-                               "the track A -> B", unit="rad", file_unit="deg", lo=-2 * math.pi, hi=2 * math.pi)
+    heading_rad: float = param(
+        0.0, "formation heading (from north towards east); must be the heading of "
+        "the track A -> B", unit="rad", file_unit="deg", lo=-2 * math.pi, hi=2 * math.pi)
     shape: str = param("v", "shape of the generated formations", choices=SHAPES)
-    loose_spacing_m: float = param(1500.0 * _SQRT2, "generated formation: nearest-neighbour horizontal spacing "
-                                   "of the loose formation (the paper's 1500 m steps)", unit="m", lo=0.0,
-                                   lo_open=True, source="paper")
-    tight_spacing_m: float = param(650.0 * _SQRT2, "generated formation: nearest-neighbour horizontal spacing "
-                                   "of the tight formation (the paper's 650 m steps)", unit="m", lo=0.0,
-                                   lo_open=True, source="paper")
+    loose_spacing_m: float = param(
+        1500.0 * _SQRT2, "generated formation: nearest-neighbour horizontal spacing "
+        "of the loose formation (the paper's 1500 m steps)", unit="m", lo=0.0,
+        lo_open=True, source="paper")
+    tight_spacing_m: float = param(
+        650.0 * _SQRT2, "generated formation: nearest-neighbour horizontal spacing "
+        "of the tight formation (the paper's 650 m steps)", unit="m", lo=0.0,
+        lo_open=True, source="paper")
     loose_vertical_step_m: float = param(0.0, "generated loose formation: height of the wingmen above the "
                                          "leader", unit="m")
     tight_vertical_step_m: float = param(100.0, "generated tight formation: height of the wingmen above the "
                                          "leader (the paper's sign is lost: they step up)", unit="m")
-    vertical_rule: str = param("wingmen", "wingmen (every slot but the leader at the step) or per_row (row k at "
-                               "k steps)", choices=VERTICAL_RULES)
-    v_half_angle_rad: float = param(math.pi / 4, "angle of each arm of a V (or diamond) from the rearward axis",
-                                    unit="rad", file_unit="deg", lo=math.pi / 6, hi=math.pi / 2)
+    vertical_rule: str = param(
+        "wingmen", "wingmen (every slot but the leader at the step) or per_row (row k at "
+        "k steps)", choices=VERTICAL_RULES)
+    v_half_angle_rad: float = param(
+        math.pi / 4, "angle of each arm of a V (or diamond) from the rearward axis",
+        unit="rad", file_unit="deg", lo=math.pi / 6, hi=math.pi / 2)
     echelon_side: str = param("right", "side of an echelon", choices=("right", "left"))
     echelon_angle_rad: float = param(math.pi / 4, "angle of an echelon from the rearward axis", unit="rad",
                                      file_unit="deg", lo=0.0, hi=math.pi / 2)
@@ -226,16 +236,19 @@ class Formation(Section):
     tight_offsets_m: np.ndarray | None = param(None, "explicit tight offsets, one row per point", unit="m",
                                                kind="array", shape=("N", 3), optional=True,
                                                default_text="generated")
-    compression_time_s: float = param(120.0, "loose -> tight offsets blended over this time (Section 3.5's "
-                                      "time-related compression); with compression_rule = \"speed_authority\" "
-                                      "the shortest", unit="s", lo=0.0, lo_open=True)
-    compression_rule: str = param("speed_authority", "fixed (compression_time_s) or speed_authority (longer "
-                                  "where the slots would move faster than compression_speed_fraction of what the "
-                                  "aircraft can add, docs/model.md 9.4)", choices=("fixed", "speed_authority"))
-    compression_speed_fraction: float = param(0.65, "speed_authority: the share of the speed envelope's half "
-                                              "width (along), V_h sin(heading clip) (across) and V_h sin(pitch "
-                                              "clip) (up) the slots may move at (the paper's 120 s uses 0.64 "
-                                              "along)", unit="1", lo=0.0, hi=1.0, lo_open=True)
+    compression_time_s: float = param(
+        120.0, "loose -> tight offsets blended over this time (Section 3.5's "
+        "time-related compression); with compression_rule = \"speed_authority\" "
+        "the shortest", unit="s", lo=0.0, lo_open=True)
+    compression_rule: str = param(
+        "speed_authority", "fixed (compression_time_s) or speed_authority (longer "
+        "where the slots would move faster than compression_speed_fraction of what the "
+        "aircraft can add, docs/model.md 9.4)", choices=("fixed", "speed_authority"))
+    compression_speed_fraction: float = param(
+        0.65, "speed_authority: the share of the speed envelope's half "
+        "width (along), V_h sin(heading clip) (across) and V_h sin(pitch "
+        "clip) (up) the slots may move at (the paper's 120 s uses 0.64 "
+        "along)", unit="1", lo=0.0, hi=1.0, lo_open=True)
     track_point_a_m: tuple | None = param(None, "track point A of the tight phase", unit="m", length=3,
                                           optional=True, default_text="reference_point_m")
     track_point_b_m: tuple | None = param(None, "track point B of the tight phase", unit="m", length=3,
@@ -275,25 +288,28 @@ class Phases(Section):
                                               unit="m/s", lo=0.0, lo_open=True)
     accompany_settle_time_s: float = param(10.0, "... held this long before the tight phase starts", unit="s",
                                            lo=0.0, lo_open=True)
-    complete_position_error_m: float = param(20.0, "tight-formation RMS slot error for \"complete\"", unit="m",
-                                             lo=0.0, lo_open=True)
+    complete_position_error_m: float = param(
+        20.0, "tight-formation RMS slot error for \"complete\"", unit="m",
+        lo=0.0, lo_open=True)
     complete_speed_spread_mps: float = param(1.0, "speed spread for \"complete\"", unit="m/s", lo=0.0,
                                              lo_open=True)
     complete_hold_s: float = param(10.0, "both held this long", unit="s", lo=0.0, lo_open=True)
     path_end_tolerance_m: float = param(1.0, "remaining Dubins length at or below this counts as the path's "
                                         "end (an arrival)", unit="m", lo=0.0, lo_open=True)
-    speed_average_s: float | None = param(None, "the speed spreads of the settle and completion rules are taken "
-                                          "on speeds low-pass filtered with this time constant (0: the "
-                                          "instantaneous speeds)", unit="s", lo=0.0, hi=600.0, optional=True,
-                                          default_text="0 in still air, 5 with continuous turbulence")
+    speed_average_s: float | None = param(
+        None, "the speed spreads of the settle and completion rules are taken "
+        "on speeds low-pass filtered with this time constant (0: the "
+        "instantaneous speeds)", unit="s", lo=0.0, hi=600.0, optional=True,
+        default_text="0 in still air, 5 with continuous turbulence")
 
 
 @dataclass(frozen=True)
 class Dubins(Section):
     """``[dubins]``: the planning of the assembly paths (Section 3.3)."""
 
-    bank_limit_rad: float = param(30.0 * DEG, "planning bank: turn radius R = V^2 / (g tan(bank))", unit="rad",
-                                  file_unit="deg", lo=0.0, hi=80.0 * DEG, lo_open=True)
+    bank_limit_rad: float = param(
+        30.0 * DEG, "planning bank: turn radius R = V^2 / (g tan(bank))", unit="rad",
+        file_unit="deg", lo=0.0, hi=80.0 * DEG, lo_open=True)
     max_climb_angle_rad: float = param(5.0 * DEG, "flight-path angle of the altitude change", unit="rad",
                                        file_unit="deg", lo=0.0, hi=30.0 * DEG, lo_open=True)
     planning_speed_mps: float = param(150.0, "speed V of the planning radius (the Table 1 speed)", unit="m/s",
@@ -301,23 +317,28 @@ class Dubins(Section):
     stretch: str = param("detour", "none (the shortest paths) or detour (paths too short to be flown in the "
                          "time-coordinated window are stretched through a waypoint, docs/model.md 8.6)",
                          choices=STRETCH_METHODS)
-    stretch_margin: float = param(0.05, "detour: every path reaches (1 + this) L_max V_min / V_plan, so the "
-                                  "shortest flies (1 + this) V_min (at most L_max: every path as long as the longest)",
-                                  unit="1", lo=0.0, hi=1.0)
+    stretch_margin: float = param(
+        0.05, "detour: every path reaches (1 + this) L_max V_min / V_plan, so the "
+        "shortest flies (1 + this) V_min (at most L_max: every path as long as the longest)",
+        unit="1", lo=0.0, hi=1.0)
     stretch_grid_step_m: float = param(1000.0, "detour: spacing of the grid of waypoints searched", unit="m",
                                        lo=0.0, hi=5000.0, lo_open=True)
-    stretch_max_raise: float = param(0.5, "detour: where a path has no detour of a length in [target, L_max], "
-                                     "L_max (and with it the target) is raised by up to this fraction",
-                                     unit="1", lo=0.0, hi=2.0)
-    stretch_raise_step: float = param(0.05, "detour: ... in steps of this fraction of L_max", unit="1", lo=0.0,
-                                      hi=1.0, lo_open=True)
-    stretch_shortlist: int = param(8, "detour: waypoints per path (nearest the target length) whose crossings "
-                                   "with the other paths are counted", unit="1", lo=1, hi=100)
+    stretch_max_raise: float = param(
+        0.5, "detour: where a path has no detour of a length in [target, L_max], "
+        "L_max (and with it the target) is raised by up to this fraction",
+        unit="1", lo=0.0, hi=2.0)
+    stretch_raise_step: float = param(
+        0.05, "detour: ... in steps of this fraction of L_max", unit="1", lo=0.0,
+        hi=1.0, lo_open=True)
+    stretch_shortlist: int = param(
+        8, "detour: waypoints per path (nearest the target length) whose crossings "
+        "with the other paths are counted", unit="1", lo=1, hi=100)
     stretch_tolerance_m: float = param(0.1, "detour: the bisection stops this close to the target length",
                                        unit="m", lo=0.0, hi=100.0, lo_open=True)
-    stretch_heading_step_rad: float = param(10.0 * DEG, "detour: grid of the heading through the waypoint (the "
-                                            "shortest detour's is taken)", unit="rad", file_unit="deg", lo=0.0,
-                                            hi=90.0 * DEG, lo_open=True)
+    stretch_heading_step_rad: float = param(
+        10.0 * DEG, "detour: grid of the heading through the waypoint (the "
+        "shortest detour's is taken)", unit="rad", file_unit="deg", lo=0.0,
+        hi=90.0 * DEG, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -329,8 +350,9 @@ class Gains(Section):
     K_h: float = param(0.001, "vertical offset gain (Table 2)", unit="rad/m", lo=0.0, source="paper")
     K_y: float = param(0.001, "lateral offset gain (Table 2)", unit="rad/m", lo=0.0, source="paper")
     K_x: float = param(0.05, "along-track offset gain of V_ig (not in Table 2)", unit="1/s", lo=0.0)
-    K_dd: float = param(0.1, "track-error gain K_Delta_d (Table 2)", unit="rad per track_error_unit_m", lo=0.0,
-                        source="paper")
+    K_dd: float = param(
+        0.1, "track-error gain K_Delta_d (Table 2)", unit="rad per track_error_unit_m", lo=0.0,
+        source="paper")
     K_psi: float = param(1.0, "heading consensus gain (Table 2 says 150: a limit cycle on the A4)", unit="1",
                          lo=0.0)
     K_psi_phi: float = param(3.0, "bank per heading error (Table 2); the inner loop's heading hold uses it",
@@ -342,18 +364,21 @@ class Gains(Section):
 class GuidanceParams(Section):
     """``[guidance]``: how the phase laws are turned into commands (choices and their paper positions)."""
 
-    arrival_speed: str = param("coordinated", "point-assembly speed: coordinated (time-coordinated arrival, "
-                               "the project's, centralised) or paper (V_h alone)", choices=("coordinated", "paper"))
-    accompany_lateral: str = param("route_heading", "holding/accompanying lateral law: route_heading (hold the "
-                                   "route's vector-field heading) or wings_level (the paper's phi_ig2 = 0)",
-                                   choices=("route_heading", "wings_level"))
+    arrival_speed: str = param(
+        "coordinated", "point-assembly speed: coordinated (time-coordinated arrival, "
+        "the project's, centralised) or paper (V_h alone)", choices=("coordinated", "paper"))
+    accompany_lateral: str = param(
+        "route_heading", "holding/accompanying lateral law: route_heading (hold the "
+        "route's vector-field heading) or wings_level (the paper's phi_ig2 = 0)",
+        choices=("route_heading", "wings_level"))
     standby_field: bool = param(False, "the potential field also acts in STANDBY (the paper: throughout)")
     speed_limits: str = param("formation", "bounds of the speed command after the field is blended in: "
                               "formation ([V_min, V_max]) or aircraft (the aircraft data's envelope, so the "
                               "field's braking acts)", choices=("formation", "aircraft"))
-    track_error_form: str = param("slot", "Delta_d of Section 3.5: the track error of the own slot, or of the "
-                                  "formation centre as the aircraft knows it (the paper's text)",
-                                  choices=("slot", "formation_centre"))
+    track_error_form: str = param(
+        "slot", "Delta_d of Section 3.5: the track error of the own slot, or of the "
+        "formation centre as the aircraft knows it (the paper's text)",
+        choices=("slot", "formation_centre"))
     standby_altitude_time_constant_s: float = param(10.0, "STANDBY altitude hold: gamma = dh / (V tau)",
                                                     unit="s", lo=0.0, lo_open=True)
     slew_speed_command: bool = param(True, "rate-limit the speed command (the A4 decelerates at 1.2-1.8 "
@@ -391,42 +416,49 @@ class AvoidanceParams(Section):
                                        "(2 = 63 deg)", unit="1", lo=0.0)
     cap_avoidance: bool = param(True, "addition: cap |F + push| at cap_fraction V_cmd, so the commanded "
                                 "velocity keeps a forward component")
-    cap_fraction: float = param(0.9, "the cap, as a fraction of V_cmd", unit="1", lo=0.0, hi=1.0, lo_open=True)
+    cap_fraction: float = param(0.9, "the cap, as a fraction of V_cmd", unit="1", lo=0.0, hi=1.0,
+                                lo_open=True)
     bound_flight_path: bool = param(True, "addition: bound the commanded flight-path angle after the field "
                                     "is blended in")
     flight_path_bound_rad: float = param(10.0 * DEG, "that bound", unit="rad", file_unit="deg", lo=0.0,
                                          hi=45.0 * DEG, lo_open=True)
     separation_m: float | None = param(None, "layered: the horizontal separation standard", unit="m", lo=0.0,
                                        lo_open=True, optional=True, default_text="2 z_min")
-    vertical_separation_m: float | None = param(None, "layered: a pair this far apart vertically is separated",
-                                                unit="m", lo=0.0, lo_open=True, optional=True,
-                                                default_text="separation_m")
-    layer_spacing_m: float | None = param(None, "layered: spacing of the transit altitude layers (above the "
-                                          "vertical standard, so that altitude-hold errors do not re-trigger "
-                                          "the tactical layer)", unit="m", lo=0.0, lo_open=True, optional=True,
-                                          default_text="1.2 vertical_separation_m")
-    lookahead_s: float | None = param(None, "layered: the horizon of the tactical conflict prediction", unit="s",
-                                      lo=0.0, hi=300.0, lo_open=True, optional=True,
-                                      default_text="2 (response + vertical separation / (2 V_min sin "
-                                                   "climb)), at least R_c / (2 V_max)")
-    resolution_climb_angle_rad: float = param(8.0 * DEG, "layered: flight-path angle of a vertical "
-                                              "resolution", unit="rad", file_unit="deg", lo=0.0, hi=15.0 * DEG,
-                                              lo_open=True)
+    vertical_separation_m: float | None = param(
+        None, "layered: a pair this far apart vertically is separated",
+        unit="m", lo=0.0, lo_open=True, optional=True,
+        default_text="separation_m")
+    layer_spacing_m: float | None = param(
+        None, "layered: spacing of the transit altitude layers (above the "
+        "vertical standard, so that altitude-hold errors do not re-trigger "
+        "the tactical layer)", unit="m", lo=0.0, lo_open=True, optional=True,
+        default_text="1.2 vertical_separation_m")
+    lookahead_s: float | None = param(
+        None, "layered: the horizon of the tactical conflict prediction", unit="s",
+        lo=0.0, hi=300.0, lo_open=True, optional=True,
+        default_text="2 (response + vertical separation / (2 V_min sin climb)), at least R_c / (2 V_max)")
+    resolution_climb_angle_rad: float = param(
+        8.0 * DEG, "layered: flight-path angle of a vertical "
+        "resolution", unit="rad", file_unit="deg", lo=0.0, hi=15.0 * DEG,
+        lo_open=True)
     resolution_turn_rad: float = param(30.0 * DEG, "layered: heading change of a lateral resolution (to "
                                        "starboard)", unit="rad", file_unit="deg", lo=0.0, hi=90.0 * DEG,
                                        lo_open=True)
     sense_tolerance_m: float = param(1.0, "layered: closer in altitude than this, the lower-numbered "
                                      "aircraft of a pair climbs", unit="m", lo=0.0)
-    clear_hold_s: float = param(3.0, "layered: a resolution ends after this long without a conflict", unit="s",
-                                lo=0.0, hi=60.0)
+    clear_hold_s: float = param(
+        3.0, "layered: a resolution ends after this long without a conflict", unit="s",
+        lo=0.0, hi=60.0)
     response_time_s: float = param(2.0, "layered: time for the aircraft to start a manoeuvre (in the turn "
                                    "decision and the default horizon)", unit="s", lo=0.0, hi=30.0)
     strategic: bool = param(True, "layered: resolve the predicted conflicts of the plan with altitude layers "
                             "before anyone flies")
-    strategic_step_s: float = param(0.5, "layered: time step of the 4-D prediction", unit="s", lo=0.0, hi=10.0,
-                                    lo_open=True)
-    strategic_rounds: int = param(4, "layered: colourings of the remaining conflicts, at most", unit="1", lo=1,
-                                  hi=50)
+    strategic_step_s: float = param(
+        0.5, "layered: time step of the 4-D prediction", unit="s", lo=0.0, hi=10.0,
+        lo_open=True)
+    strategic_rounds: int = param(
+        4, "layered: colourings of the remaining conflicts, at most", unit="1", lo=1,
+        hi=50)
 
     def resolved(self, z_min_m: float, comm_radius_m: float, V_min: float, V_max: float) -> "AvoidanceParams":
         """A copy with the derived defaults made explicit."""
@@ -437,7 +469,8 @@ class AvoidanceParams(Section):
         if look is None:
             need = self.response_time_s + vsep / (2.0 * V_min * math.sin(self.resolution_climb_angle_rad))
             look = max(2.0 * need, comm_radius_m / (2.0 * V_max))
-        return self.replace(separation_m=sep, vertical_separation_m=vsep, layer_spacing_m=layer, lookahead_s=look)
+        return self.replace(separation_m=sep, vertical_separation_m=vsep, layer_spacing_m=layer,
+                            lookahead_s=look)
 
 
 @dataclass(frozen=True)
@@ -448,8 +481,9 @@ class OutputParams(Section):
                                    lo=0.0)
     final_window_s: float = param(10.0, "\"final\" formation figures are averaged over the last window",
                                   unit="s", lo=0.0, lo_open=True)
-    link_event_weight: float = param(0.5, "a G2 link counts as made (link_made event) above this weight "
-                                     "(f(0.6 R_c) = 0.5)", unit="1", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    link_event_weight: float = param(
+        0.5, "a G2 link counts as made (link_made event) above this weight "
+        "(f(0.6 R_c) = 0.5)", unit="1", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
     topology_log: str = param("sparse", "topology.csv: sparse (pairs in G1 or within R_c) or all pairs",
                               choices=("sparse", "all"))
 
@@ -565,9 +599,10 @@ class Scenario:
             return float(f.compression_time_s)
         from assembly.consensus import compression_time_s
 
-        return compression_time_s(f.loose_offsets_m, f.tight_offsets_m, f.compression_time_s, self.speeds.V_min_mps,
-                                  self.speeds.V_max_mps, g.heading_deviation_limit_rad, g.pitch_deviation_limit_rad,
-                                  f.compression_speed_fraction)
+        return compression_time_s(
+            f.loose_offsets_m, f.tight_offsets_m, f.compression_time_s, self.speeds.V_min_mps,
+            self.speeds.V_max_mps, g.heading_deviation_limit_rad, g.pitch_deviation_limit_rad,
+            f.compression_speed_fraction)
 
     def inner_loop_gains(self) -> InnerLoopGains:
         """The inner loop's gains with Table 2's K_psi_phi from ``[gains]`` (its one place)."""
@@ -641,10 +676,12 @@ def apply_overrides(document: Mapping, overrides: Mapping[str, Any], where: str 
             continue
         m = re.fullmatch(r"([A-Za-z_]\w*)\.([A-Za-z_]\w*)((?:\[\d+\])*)((?:\.[A-Za-z_]\w*)?)", key)
         if not m:
-            raise ScenarioError(f"{where}: {key!r}: expected section.key, section.key[i][j] or section.key.sub")
+            raise ScenarioError(f"{where}: {key!r}: "
+                                "expected section.key, section.key[i][j] or section.key.sub")
         section, name, idx, sub = m.groups()
         if section not in SECTIONS:
-            raise ScenarioError(f"{where}: {key!r}: unknown section [{section}] (expected: {', '.join(SECTIONS)})")
+            raise ScenarioError(f"{where}: {key!r}: unknown section [{section}] "
+                                f"(expected: {', '.join(SECTIONS)})")
         table = doc.setdefault(section, {})
         if not isinstance(table, dict):
             raise ScenarioError(f"{where}: {key!r}: [{section}] is not a table in the scenario")
@@ -704,7 +741,8 @@ def scenario_from_document(doc: Mapping, path: Path) -> Scenario:
             raise ScenarioError(f"{path}: [{name}] must be a table of keys, got {format_value(value)} "
                                 f"({type(value).__name__})")
     if "aircraft" not in doc:
-        raise ScenarioError(f"{path}: [aircraft] position_m: missing (a scenario needs at least its aircraft)")
+        raise ScenarioError(f"{path}: [aircraft] position_m: "
+                            "missing (a scenario needs at least its aircraft)")
     sec = {}
     for name, cls in SECTIONS.items():
         sec[name] = _section(cls, doc.get(name, {}), name, path)
@@ -757,8 +795,9 @@ class _Checks:
         a, b = np.asarray(f.track_point_a_m), np.asarray(f.track_point_b_m)
         ab = b - a
         if math.hypot(ab[0], ab[1]) < 1000.0:
-            raise self.err("formation", "track_point_b_m", f.track_point_b_m,
-                           f"a point at least 1000 m horizontally from track_point_a_m = {list(f.track_point_a_m)}")
+            raise self.err(
+                "formation", "track_point_b_m", f.track_point_b_m,
+                f"a point at least 1000 m horizontally from track_point_a_m = {list(f.track_point_a_m)}")
         track_heading = math.atan2(ab[1], ab[0])
         dpsi = (f.heading_rad - track_heading + math.pi) % (2 * math.pi) - math.pi
         if abs(dpsi) > HEADING_TRACK_TOLERANCE_RAD:
@@ -773,9 +812,10 @@ class _Checks:
             raise self.err("apf", "z_max_m", apf.z_max_m,
                            f"a range below the tight formation's nearest spacing, {nearest:.1f} m")
         if apf.z_max_m > topo.comm_radius_m:
-            raise self.err("apf", "z_max_m", apf.z_max_m,
-                           f"a range at most [topology] comm_radius_m = {topo.comm_radius_m:g} m (a pair must "
-                           f"communicate before it repels)")
+            raise self.err(
+                "apf", "z_max_m", apf.z_max_m,
+                f"a range at most [topology] comm_radius_m = {topo.comm_radius_m:g} m (a pair must "
+                f"communicate before it repels)")
         return f
 
     def g1_edges(self) -> tuple:
@@ -828,7 +868,8 @@ class _Checks:
                            f"(they are {d[i, j]:.1f} m apart)")
         H = ac.start_conflict_horizon_s
         if H > 0.0:  # straight-line closest approach of the start states, level, within H
-            v = np.stack([ac.speed_mps * np.cos(ac.yaw_rad), ac.speed_mps * np.sin(ac.yaw_rad), np.zeros(n)], axis=1)
+            v = np.stack([ac.speed_mps * np.cos(ac.yaw_rad), ac.speed_mps * np.sin(ac.yaw_rad), np.zeros(n)],
+                         axis=1)
             r = p[None, :, :] - p[:, None, :]
             dv = v[None, :, :] - v[:, None, :]
             vv = np.einsum("ijk,ijk->ij", dv, dv)
@@ -836,10 +877,11 @@ class _Checks:
             dc = np.linalg.norm(r + dv * tc[..., None], axis=-1) + np.eye(n) * 1e18
             i, j = sorted(np.unravel_index(np.argmin(dc), dc.shape))
             if dc[i, j] <= z_min:
-                raise self.err("aircraft", f"yaw_deg[{j}]", round(math.degrees(float(ac.yaw_rad[j])), 6),
-                               f"starts not already in conflict: aircraft {i + 1} and {j + 1} would pass "
-                               f"{dc[i, j]:.0f} m apart (z_min = {z_min:g} m) {tc[i, j]:.1f} s after the start, "
-                               f"sooner than [aircraft] start_conflict_horizon_s = {H:g} s")
+                raise self.err(
+                    "aircraft", f"yaw_deg[{j}]", round(math.degrees(float(ac.yaw_rad[j])), 6),
+                    f"starts not already in conflict: aircraft {i + 1} and {j + 1} would pass "
+                    f"{dc[i, j]:.0f} m apart (z_min = {z_min:g} m) {tc[i, j]:.1f} s after the start, "
+                    f"sooner than [aircraft] start_conflict_horizon_s = {H:g} s")
         for a, pt in self.sec["allocation"].fixed.items():
             if not 1 <= a <= n:
                 raise self.err("allocation", f"fixed.{a}", pt, f"an aircraft number in 1..{n} as the key")
@@ -883,7 +925,8 @@ def scenario_key_table() -> str:
             meaning = d.meaning + (" (paper)" if d.source == "paper" else "")
             default = f"`{d.default}`" if d.default_is_value else d.default
             cells = [f"`[{name}]`", f"`{d.key}`", d.type, d.unit, d.range, default, meaning]
-            rows.append("| " + " | ".join(c.replace("|", "\\|") if i != 2 else c for i, c in enumerate(cells)) + " |")
+            rows.append("| " + " | ".join(c.replace("|", "\\|") if i != 2 else c for i, c in enumerate(cells))
+                        + " |")
     for d in describe(FaultEntry, FAULTS_KEY):  # the array of tables, one row per key of a table
         default = f"`{d.default}`" if d.default_is_value else d.default
         cells = [f"`[[{FAULTS_KEY}]]`", f"`{d.key}`", d.type, d.unit, d.range, default, d.meaning]

@@ -23,10 +23,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     g = sub.add_parser("generate", help="write a commented, valid scenario for N aircraft")
     g.add_argument("--n", type=int, required=True, help="number of aircraft (2..200)")
-    g.add_argument("--layout", choices=LAYOUTS, default="paper_like", help="start layout (default paper_like)")
+    g.add_argument("--layout", choices=LAYOUTS, default="paper_like",
+                   help="start layout (default paper_like)")
     g.add_argument("--formation", choices=SHAPES, default="v", help="formation shape (default v)")
     g.add_argument("--seed", type=int, default=0, help="seed of the layout's draws (default 0)")
-    g.add_argument("--g1", default=None, help="G1 generator (default: paper up to 6 aircraft, else nearest:2)")
+    g.add_argument("--g1", default=None,
+                   help="G1 generator (default: paper up to 6 aircraft, else nearest:2)")
     g.add_argument("--out", type=Path, required=True, help="the TOML file to write")
     c = sub.add_parser("check", help="validate a scenario file without running it")
     c.add_argument("file", type=Path)

@@ -42,21 +42,25 @@ G0 = 9.80665
 class EncounterParams(Section):
     """The geometry of a crafted encounter (every value a choice of the test, documented here)."""
 
-    speed_mps: float = param(150.0, "start and planning speed of every aircraft", unit="m/s", lo=130.0, hi=170.0)
+    speed_mps: float = param(150.0, "start and planning speed of every aircraft", unit="m/s", lo=130.0,
+                             hi=170.0)
     altitude_m: float = param(3000.0, "the common altitude", unit="m", lo=2000.0, hi=4000.0)
     bank_limit_rad: float = param(math.radians(30.0), "the Dubins planning bank limit (the paper scenario's)",
                                   unit="rad", file_unit="deg", lo=0.0, hi=math.radians(60.0), lo_open=True)
     approach_m: float = param(8000.0, "path length from the start to the conflict point", unit="m", lo=1000.0)
     margin_m: float = param(1500.0, "crossing: lateral distance of the final turn's start beyond the axis",
                             unit="m", lo=0.0)
-    trail_path_m: float = param(12000.0, "overtaking: the leader's path length (the overtaker's is longer by "
-                                "the head start and the spacing, within the speed envelope's ratio)", unit="m",
-                                lo=1000.0)
+    trail_path_m: float = param(
+        12000.0, "overtaking: the leader's path length (the overtaker's is longer by "
+        "the head start and the spacing, within the speed envelope's ratio)", unit="m",
+        lo=1000.0)
     trail_gap_m: float = param(1500.0, "overtaking: the leader's head start", unit="m", lo=0.0)
-    trail_spacing_m: float = param(1500.0, "overtaking: spacing of the front and rear points", unit="m", lo=0.0)
+    trail_spacing_m: float = param(1500.0, "overtaking: spacing of the front and rear points", unit="m",
+                                   lo=0.0)
     V_min_mps: float = param(130.0, "the speed envelope (the paper's Table 2)", unit="m/s", lo=0.0)
     V_max_mps: float = param(170.0, "the speed envelope (the paper's Table 2)", unit="m/s", lo=0.0)
-    after_s: float = param(60.0, "the run continues this long after the nominal conflict time", unit="s", lo=0.0)
+    after_s: float = param(60.0, "the run continues this long after the nominal conflict time", unit="s",
+                           lo=0.0)
 
 
 def _turn_radius(p: EncounterParams) -> float:
