@@ -30,11 +30,12 @@ def measure(fdm: str) -> list[dict]:
     rows = []
     for name, (scenario, ov) in CASES.items():
         s = run_mission(scenario, fdm, overrides=ov or None).summary
-        rows.append({"fdm": fdm, "case": name, "status": s["status"], "reason": s.get("reason"),
-                     "complete_s": s["phase_start_s"].get("complete"), "min_separation_m": s["min_separation_m"],
-                     "min_separation_pair": s["min_separation_pair"], "collisions": len(s["collisions"]),
-                     "final_formation_rms_error_m": s["final_formation_rms_error_m"],
-                     "final_speed_spread_mps": s["final_speed_spread_mps"], "network": s.get("network")})
+        rows.append({
+            "fdm": fdm, "case": name, "status": s["status"], "reason": s.get("reason"),
+            "complete_s": s["phase_start_s"].get("complete"), "min_separation_m": s["min_separation_m"],
+            "min_separation_pair": s["min_separation_pair"], "collisions": len(s["collisions"]),
+            "final_formation_rms_error_m": s["final_formation_rms_error_m"],
+            "final_speed_spread_mps": s["final_speed_spread_mps"], "network": s.get("network")})
     return rows
 
 
@@ -50,8 +51,9 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         done = f"completed ({r['complete_s']:.0f} s)" if r["complete_s"] is not None else r["status"]
-        print(f"| {r['fdm']} | {r['case']} | {done} | {r['min_separation_m']:.0f} m ({r['min_separation_pair']}) | "
-              f"{r['collisions']} | {r['final_formation_rms_error_m']:.2f} m | {r['final_speed_spread_mps']:.2f} m/s |")
+        print(f"| {r['fdm']} | {r['case']} | {done} | "
+              f"{r['min_separation_m']:.0f} m ({r['min_separation_pair']}) | {r['collisions']} | "
+              f"{r['final_formation_rms_error_m']:.2f} m | {r['final_speed_spread_mps']:.2f} m/s |")
     return 0
 
 

@@ -50,19 +50,23 @@ def main() -> None:
     yaw = np.radians([100.0, 45.0, -45.0, 150.0, -150.0])
     pts = assembly_points(PAPER_REFERENCE_POINT_M, PAPER_LOOSE_OFFSETS_M, 0.0, 5)
     R = planning_radius_m(math.radians(30))
-    print(f"shortest_path (6 words): {timeit(lambda: shortest_path((0, 0, 0.3), (4000, -2500, 2.0), R), 2000) * 1e6:.1f} us")
+    t_path = timeit(lambda: shortest_path((0, 0, 0.3), (4000, -2500, 2.0), R), 2000)
+    print(f"shortest_path (6 words): {t_path * 1e6:.1f} us")
     t0 = time.perf_counter()
     table = PathTable(P, yaw, pts, 0.0, R, math.radians(5))
     res = allocate_paper(P, yaw, pts, 0.0, R, math.radians(5), {2: 2, 3: 3}, table=table)
     allocate_optimal(P, yaw, pts, 0.0, R, math.radians(5), {2: 2, 3: 3}, table=table)
-    print(f"Table 1 allocation, paper + optimal (25 paths, crossing checks): {time.perf_counter() - t0:.3f} s")
+    print("Table 1 allocation, paper + optimal (25 paths, crossing checks): "
+          f"{time.perf_counter() - t0:.3f} s")
     tr = build_tracks(list(res.paths), 20.0)
     g = PathFollowerGains()
     poses = np.array([p.pose_at(3000.0) for p in res.paths])
     pos = np.column_stack([poses[:, :2] + 30.0, np.full(5, 3000.0)])
     s_prev = np.full(5, 3000.0)
-    print(f"path follower, 5 aircraft, windowed: {timeit(lambda: follow(tr, pos, poses[:, 2], np.full(5, 150.0), g, s_prev), 2000) * 1e6:.1f} us per call")
-    print(f"path follower, 5 aircraft, global search: {timeit(lambda: follow(tr, pos, poses[:, 2], np.full(5, 150.0), g), 500) * 1e6:.1f} us per call")
+    t_windowed = timeit(lambda: follow(tr, pos, poses[:, 2], np.full(5, 150.0), g, s_prev), 2000)
+    print(f"path follower, 5 aircraft, windowed: {t_windowed * 1e6:.1f} us per call")
+    t_global = timeit(lambda: follow(tr, pos, poses[:, 2], np.full(5, 150.0), g), 500)
+    print(f"path follower, 5 aircraft, global search: {t_global * 1e6:.1f} us per call")
 
 
 if __name__ == "__main__":

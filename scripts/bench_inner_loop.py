@@ -81,8 +81,8 @@ def main():
     for n in (1, 5, 100):
         t_cl, t_fdm, t_loop, t_chk, t_terms, t_k = bench(n, a.frames if n < 100 else max(200, a.frames // 4),
                                                          a.control_hz, a.repeat)
-        print(f"{n:>4} | {t_cl * 1e6 / n:22.2f} | {t_fdm * 1e6:16.1f} | {t_loop * 1e6:14.1f} | {t_chk * 1e6:9.1f} | "
-              f"{t_terms * 1e6:11.1f} | {t_k * 1e6:11.1f}")
+        print(f"{n:>4} | {t_cl * 1e6 / n:22.2f} | {t_fdm * 1e6:16.1f} | {t_loop * 1e6:14.1f} | "
+              f"{t_chk * 1e6:9.1f} | {t_terms * 1e6:11.1f} | {t_k * 1e6:11.1f}")
     print("closed loop = FDM frame at 120 Hz + inner loop every (120 / control-hz) frames, per aircraft"
           " (target <= 10 us at N = 100); other columns per call for the whole fleet")
 

@@ -154,10 +154,12 @@ def format_table(times: dict[str, float], n: int, seconds: float) -> str:
     base = times.get(BASELINE)
     w = max([34] + [len(k) for k in times])
     lines = [f"{n} JSBSim A4 instances, {seconds:g} s simulated at 120 Hz ({frames:.0f} frames)",
-             f"{'measurement':{w}s} {'wall s':>8s} {'us/frame':>9s} {'frames/s':>10s} {'x real':>8s} {'/ bare':>7s}"]
+             f"{'measurement':{w}s} {'wall s':>8s} {'us/frame':>9s} {'frames/s':>10s} {'x real':>8s} "
+             f"{'/ bare':>7s}"]
     for name, t in times.items():
         ratio = f"{t / base:7.2f}" if base else "      -"
-        lines.append(f"{name:{w}s} {t:8.3f} {t / frames * 1e6:9.1f} {frames / t:10.0f} {seconds / t:8.1f} {ratio}")
+        lines.append(f"{name:{w}s} {t:8.3f} {t / frames * 1e6:9.1f} {frames / t:10.0f} {seconds / t:8.1f} "
+                     f"{ratio}")
     lines.append("target: inner-loop-driven / bare <= 2.0")
     return "\n".join(lines)
 

@@ -56,7 +56,8 @@ def main() -> None:
         sizes["assembly.acmi"] = (out / "assembly.acmi").stat().st_size
     print(f"{n} aircraft x {T} steps")
     print(f"record_step   {1e6 * (t1 - t0) / T:8.1f} us/step  ({t1 - t0:.3f} s total)")
-    print(f"Recorder.write {t2 - t1:7.3f} s   sizes: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in sizes.items()))
+    print(f"Recorder.write {t2 - t1:7.3f} s   sizes: "
+          + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in sizes.items()))
     print(f"write_acmi     {t3 - t2:7.3f} s")
     print(f"make_figures   {t4 - t3:7.3f} s")
 

@@ -32,7 +32,8 @@ CSV_FLOAT_FORMAT = "%.6g"  # fixed format: identical inputs give a byte-identica
 
 def write_csv(df: pd.DataFrame, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n"))
+    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, float_format=CSV_FLOAT_FORMAT,
+                                             lineterminator="\n"))
 
 
 def markdown(df: pd.DataFrame) -> str:

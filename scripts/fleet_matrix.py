@@ -30,7 +30,8 @@ def run_case(n: int, layout: str, seed: int, fdm: str = "analytic", formation: s
 
     name = f"generated_{layout}_{formation}_n{n}_s{seed}"
     sc = scenario_from_document(tomllib.loads(generate(n, layout, formation, seed)), Path(f"{name}.toml"))
-    opt = MissionOptions(fdm=fdm, duration_s=sc.duration_s, seed=sc.seed, topology=sc.topology_mode, plots=False)
+    opt = MissionOptions(fdm=fdm, duration_s=sc.duration_s, seed=sc.seed, topology=sc.topology_mode,
+                         plots=False)
     s = Mission(sc, opt).run(None)
     return {"n": n, "layout": layout, "seed": seed, "status": s["status"],
             "complete_s": (s.get("phase_start_s") or {}).get("complete"), "duration_s": sc.duration_s,

@@ -36,7 +36,8 @@ def fly(sc, K_psi, T=300.0, seed=0, guidance_hz=10.0, params=None):
     Q = off - off.mean(axis=0) + rng.normal(0, 30.0, off.shape) * [1, 1, 0.3]
     P = cs.from_track(Q, fr)
     V_h = 0.5 * (sc.speeds.V_min_mps + sc.speeds.V_max_mps)
-    X = kf.initial_state(P, fr.psi_l_rad + rng.normal(0, math.radians(3.0), len(P)), V_h + rng.normal(0, 2.0, len(P)))
+    X = kf.initial_state(P, fr.psi_l_rad + rng.normal(0, math.radians(3.0), len(P)),
+                         V_h + rng.normal(0, 2.0, len(P)))
     dt = 1.0 / guidance_hz
     steps = int(T / dt)
     spread, sat, rms, bankmax = [], [], [], []
@@ -49,7 +50,8 @@ def fly(sc, K_psi, T=300.0, seed=0, guidance_hz=10.0, params=None):
             spread.append(np.ptp(np.unwrap(X[:, S.psi])))
             sat.append(np.mean(np.abs(X[:, S.phi]) > params.bank_limit_rad - 1e-3))
             bankmax.append(np.max(np.abs(X[:, S.phi])))
-            rms.append(cs.formation_error(X, off, sc.formation.track_point_a_m, sc.formation.track_point_b_m)[0])
+            rms.append(cs.formation_error(X, off, sc.formation.track_point_a_m,
+                                          sc.formation.track_point_b_m)[0])
     return dict(K_psi=K_psi, psi_spread_deg=math.degrees(np.max(spread)), bank_sat_frac=float(np.mean(sat)),
                 max_bank_deg=math.degrees(np.max(bankmax)), rms_m=float(np.mean(rms[-50:])))
 
@@ -97,14 +99,16 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--T", type=float, default=300.0)
     ap.add_argument("--fdm", choices=("kinematic", "analytic"), default="kinematic")
-    ap.add_argument("--K", type=float, nargs="*", default=[150.0, 50.0, 20.0, 10.0, 5.0, 3.0, 2.0, 1.0, 0.5, 0.0])
+    ap.add_argument("--K", type=float, nargs="*",
+                    default=[150.0, 50.0, 20.0, 10.0, 5.0, 3.0, 2.0, 1.0, 0.5, 0.0])
     args = ap.parse_args()
     sc = load_scenario("paper")
     run = fly if args.fdm == "kinematic" else fly_analytic
     print(f"{'K_psi':>8} {'psi spread deg':>15} {'bank sat frac':>14} {'max |phi| deg':>14} {'rms m':>8}")
     for K in args.K:
         r = run(sc, K, T=args.T)
-        print(f"{r['K_psi']:8.1f} {r['psi_spread_deg']:15.3f} {r['bank_sat_frac']:14.3f} {r['max_bank_deg']:14.2f} {r['rms_m']:8.2f}")
+        print(f"{r['K_psi']:8.1f} {r['psi_spread_deg']:15.3f} {r['bank_sat_frac']:14.3f} "
+              f"{r['max_bank_deg']:14.2f} {r['rms_m']:8.2f}")
 
 
 if __name__ == "__main__":

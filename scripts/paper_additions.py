@@ -30,10 +30,11 @@ def measure(fdm: str) -> list[dict]:
     rows = []
     for name, ov in VARIANTS.items():
         s = run_mission("paper", fdm, overrides=ov or None).summary
-        rows.append({"fdm": fdm, "variant": name, "overrides": ov, "status": s["status"],
-                     "min_separation_m": s["min_separation_m"], "min_separation_pair": s["min_separation_pair"],
-                     "pair_2_3_m": s["pair_min_separation_m"].get("2-3"), "collisions": len(s["collisions"]),
-                     "complete_s": s["phase_start_s"].get("complete")})
+        rows.append({
+            "fdm": fdm, "variant": name, "overrides": ov, "status": s["status"],
+            "min_separation_m": s["min_separation_m"], "min_separation_pair": s["min_separation_pair"],
+            "pair_2_3_m": s["pair_min_separation_m"].get("2-3"), "collisions": len(s["collisions"]),
+            "complete_s": s["phase_start_s"].get("complete")})
     return rows
 
 
