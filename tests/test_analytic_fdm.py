@@ -53,7 +53,8 @@ def test_fleet_step_equals_single_aircraft_steps_bitwise():
     X = np.column_stack([rng.uniform(130, 170, n), rng.uniform(0.0, 0.08, n), rng.uniform(-0.03, 0.03, n),
                          rng.uniform(-0.1, 0.1, (n, 3)), rng.uniform(-0.5, 0.5, n), rng.uniform(-0.1, 0.1, n),
                          rng.uniform(-3, 3, n), rng.uniform(-1e3, 1e3, (n, 2)), rng.uniform(2500, 3500, n)])
-    U = np.column_stack([rng.uniform(0.3, 0.7, n), rng.uniform(-0.1, 0.0, n), rng.uniform(-0.05, 0.05, (n, 2))])
+    U = np.column_stack([rng.uniform(0.3, 0.7, n), rng.uniform(-0.1, 0.0, n),
+                         rng.uniform(-0.05, 0.05, (n, 2))])
     T0 = rng.uniform(5e3, 1e4, n)
     w1 = rng.normal(0, 0.01, (n, 3))
     md = rng.normal(0, 100, (n, 3))

@@ -65,7 +65,8 @@ def test_pair_forces_are_antisymmetric_and_point_away(method):
 def test_resultant_is_sum_over_mask_only(method):
     pos = fleet_at(np.array([[0, 0, 0], [300, 0, 0], [0, 400, 0], [5000, 0, 0]], float))
     full = repulsive_force(pos, np.ones((4, 4)), P, method=method)
-    expected0 = -force_magnitude(300.0, P) * np.array([1, 0, 0]) - force_magnitude(400.0, P) * np.array([0, 1, 0])
+    expected0 = (-force_magnitude(300.0, P) * np.array([1, 0, 0])
+                 - force_magnitude(400.0, P) * np.array([0, 1, 0]))
     assert np.allclose(full[0], expected0)
     assert np.allclose(full[3], 0)
     mask = np.ones((4, 4))
@@ -119,7 +120,8 @@ def test_pair_at_or_inside_zmin_gets_the_finite_cap(method):
     F = repulsive_force(pos[:2], np.ones((2, 2)), P, max_force_mps=777.0, method=method)
     assert np.all(np.isfinite(F)) and np.allclose(F[0], [-777.0, 0, 0]) and np.allclose(F[1], [777.0, 0, 0])
     G = repulsive_force(pos[[0, 2]], np.ones((2, 2)), P, max_force_mps=777.0, method=method)  # coincident
-    assert np.all(np.isfinite(G)) and np.allclose(G[0], -G[1]) and np.linalg.norm(G[0]) == pytest.approx(777.0)
+    assert np.all(np.isfinite(G)) and np.allclose(G[0], -G[1])
+    assert np.linalg.norm(G[0]) == pytest.approx(777.0)
 
 
 @METHODS

@@ -46,7 +46,8 @@ def test_no_docstring_or_comment_cites_an_issue_or_a_file_outside_the_repository
         for k, line in enumerate(path.read_text().splitlines(), 1):
             if _OUTSIDE.search(line) and "_OUTSIDE" not in line:
                 bad.append(f"{path.relative_to(REPO)}:{k}: {line.strip()}")
-    for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md")), *sorted((REPO / "data").rglob("*.toml"))]:
+    for path in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md")),
+                 *sorted((REPO / "data").rglob("*.toml"))]:
         for k, line in enumerate(path.read_text().splitlines(), 1):
             if _OUTSIDE.search(line):
                 bad.append(f"{path.relative_to(REPO)}:{k}: {line.strip()}")

@@ -65,7 +65,8 @@ def test_solve3_matches_linalg():
     rng = np.random.default_rng(5)
     A = rng.normal(size=(30, 3, 3)) + 2 * np.eye(3)
     b = rng.normal(size=(30, 3))
-    np.testing.assert_allclose(att.solve3(A, b), np.linalg.solve(A, b[..., None])[..., 0], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(att.solve3(A, b), np.linalg.solve(A, b[..., None])[..., 0],
+                               rtol=1e-10, atol=1e-12)
     with pytest.raises(ValueError, match="singular"):
         att.solve3(np.zeros((1, 3, 3)), np.ones((1, 3)))
 

@@ -102,10 +102,12 @@ def test_assign_layers_is_a_proper_colouring_within_the_allowed_layers():
 def _crossing_paths():
     """Two 3-D Dubins paths crossing at 90 degrees at the origin at the same time."""
     R = 3974.0
-    a = plan_path((-8000.0, -8000.0, 3000.0), math.radians(45.0), (8000.0, 8000.0, 3000.0), math.radians(45.0),
-                  R, math.radians(5.0))
-    b = plan_path((-8000.0, 8000.0, 3000.0), math.radians(-45.0), (8000.0, -8000.0, 3000.0), math.radians(-45.0),
-                  R, math.radians(5.0))
+    a = plan_path(
+        (-8000.0, -8000.0, 3000.0), math.radians(45.0), (8000.0, 8000.0, 3000.0), math.radians(45.0),
+        R, math.radians(5.0))
+    b = plan_path(
+        (-8000.0, 8000.0, 3000.0), math.radians(-45.0), (8000.0, -8000.0, 3000.0), math.radians(-45.0),
+        R, math.radians(5.0))
     return [a, b]
 
 
@@ -114,8 +116,9 @@ def test_plan_layers_predicts_and_resolves_a_crossing():
     t = np.arange(0.0, 200.0, 0.5)
     P = predict_positions(paths, np.array([150.0, 150.0]), 130.0, 170.0, 0.0, t)
     assert np.linalg.norm(P[0] - P[1], axis=1).min() < 60.0  # a collision course (sampled every 0.5 s)
-    plan = plan_layers(paths, np.array([150.0, 150.0]), 130.0, 170.0, 0.0, 300.0, 300.0, math.radians(5.0), 200.0,
-                       layer_spacing_m=360.0, altitude_range_m=(2000.0, 4000.0))
+    plan = plan_layers(
+        paths, np.array([150.0, 150.0]), 130.0, 170.0, 0.0, 300.0, 300.0, math.radians(5.0), 200.0,
+        layer_spacing_m=360.0, altitude_range_m=(2000.0, 4000.0))
     assert len(plan.predicted) == 1 and plan.remaining == []
     assert sorted(plan.layers_m.tolist()) == [0.0, 360.0]
     # the re-check on the layered altitudes: vertically separated wherever horizontally close
@@ -129,8 +132,9 @@ def test_plan_layers_predicts_and_resolves_a_crossing():
     assert find_conflicts(P2, t, 300.0, 300.0) == []
     assert P2[k, :, 2].max() == pytest.approx(3360.0)
     # no room for a layer: the conflict stays, reported
-    boxed = plan_layers(paths, np.array([150.0, 150.0]), 130.0, 170.0, 0.0, 300.0, 300.0, math.radians(5.0), 200.0,
-                        layer_spacing_m=360.0, altitude_range_m=(2900.0, 3100.0))
+    boxed = plan_layers(
+        paths, np.array([150.0, 150.0]), 130.0, 170.0, 0.0, 300.0, 300.0, math.radians(5.0), 200.0,
+        layer_spacing_m=360.0, altitude_range_m=(2900.0, 3100.0))
     assert np.all(boxed.layers_m == 0.0) and len(boxed.remaining) == 1
 
 

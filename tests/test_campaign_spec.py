@@ -453,8 +453,10 @@ def test_paired_comparison_of_variants_on_the_same_draws():
 
 def test_paired_differences_count_only_draws_where_both_have_the_value():
     rows = []
-    for d, (ta, tb) in enumerate([(300.0, 310.0), (320.0, 350.0), (None, 400.0), (330.0, None), (340.0, 345.0)]):
-        rows.append(_row(2 * d, "paper", "completed", 200.0, 0, ta, draw=d) | {"mean_distance_to_arrival_m": "1000"})
+    times = [(300.0, 310.0), (320.0, 350.0), (None, 400.0), (330.0, None), (340.0, 345.0)]
+    for d, (ta, tb) in enumerate(times):
+        rows.append(_row(2 * d, "paper", "completed", 200.0, 0, ta, draw=d)
+                    | {"mean_distance_to_arrival_m": "1000"})
         rows.append(_row(2 * d + 1, "layered", "completed", 300.0, 0, tb, draw=d)
                     | {"mean_distance_to_arrival_m": repr(1000.0 + 10.0 * d)})
     p = paired(rows, "paper", "layered")

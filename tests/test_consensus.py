@@ -81,7 +81,8 @@ def _fleet_at_slots(offsets, V=150.0, trim=0.02):
 
 def test_tight_commands_equilibrium_at_the_slots():
     X, fr = _fleet_at_slots(TIGHT)
-    cmd = cs.tight_commands(X, np.ones((5, 5)) - np.eye(5), TIGHT, cs.track_frame(A_PT, B_PT), np.full(5, 0.02), 150.0, Gains(), LIMITS)
+    cmd = cs.tight_commands(X, np.ones((5, 5)) - np.eye(5), TIGHT, cs.track_frame(A_PT, B_PT),
+                            np.full(5, 0.02), 150.0, Gains(), LIMITS)
     assert np.allclose(cmd[:, 0], 150.0, atol=1e-9)
     assert np.allclose(cmd[:, 1], 0.0, atol=1e-12)
     assert np.allclose(cmd[:, 2], 0.02 + fr.theta_l_rad, atol=1e-9)
@@ -93,7 +94,8 @@ def test_tight_command_signs(axis, col, sign):
     """Ahead of the slot -> slower; right of it -> heading to the left; above -> pitch down."""
     X0, fr = _fleet_at_slots(TIGHT)
     A = np.ones((5, 5)) - np.eye(5)
-    base = cs.tight_commands(X0, A, TIGHT, cs.track_frame(A_PT, B_PT), np.full(5, 0.02), 150.0, Gains(), LIMITS)
+    base = cs.tight_commands(X0, A, TIGHT, cs.track_frame(A_PT, B_PT), np.full(5, 0.02), 150.0, Gains(),
+                             LIMITS)
     dq = np.zeros((1, 3))
     dq[0, axis] = 40.0  # +40 m along / right / up of the slot, in the track frame
     X = X0.copy()
@@ -103,7 +105,9 @@ def test_tight_command_signs(axis, col, sign):
     assert sign * delta > 1e-4
     # and the others react the other way (consensus: they move towards the displaced one)
     others = np.array([0, 1, 3, 4])
-    d_o = cs.wrap_pi(cmd[others, col] - base[others, col]) if col == 3 else cmd[others, col] - base[others, col]
+    d_o = cmd[others, col] - base[others, col]
+    if col == 3:
+        d_o = cs.wrap_pi(d_o)
     assert np.all(-sign * d_o >= -1e-12) and np.any(-sign * d_o > 1e-5)
 
 
@@ -140,14 +144,16 @@ def _fly_tight(gains, T=200.0, seed=1):
     rng = np.random.default_rng(seed)
     fr = cs.track_frame(A_PT, B_PT)
     Q = TIGHT - TIGHT.mean(axis=0) + rng.normal(0.0, 50.0, TIGHT.shape)
-    X = kf.initial_state(cs.from_track(Q, fr), fr.psi_l_rad + rng.normal(0, 0.05, 5), 150.0 + rng.normal(0, 3.0, 5))
+    X = kf.initial_state(cs.from_track(Q, fr), fr.psi_l_rad + rng.normal(0, 0.05, 5),
+                         150.0 + rng.normal(0, 3.0, 5))
     tp = topology.TopologyParams()
     hist = []
     for _ in range(int(T / 0.1)):
         A = topology.adjacency(X, RING, tp).A
         cmd = cs.tight_commands(X, A, TIGHT, cs.track_frame(A_PT, B_PT), np.zeros(5), 150.0, gains, LIMITS)
         X = kf.step(X, cmd, 0.1)
-        hist.append((cs.formation_error(X, TIGHT, A_PT, B_PT)[0], np.ptp(X[:, S.V]), np.max(np.abs(X[:, S.phi]))))
+        hist.append((cs.formation_error(X, TIGHT, A_PT, B_PT)[0], np.ptp(X[:, S.V]),
+                     np.max(np.abs(X[:, S.phi]))))
     return X, np.array(hist)
 
 

@@ -31,8 +31,10 @@ def test_all_conditions_compared(rows):
 def test_trim_targets(rows):
     for r in rows:
         cond = f"k = {r['scale']}, V = {r['speed_mps']} m/s"
-        assert abs(r["d_alpha_rad"]) <= TARGET_ALPHA_RAD, f"alpha off by {np.degrees(r['d_alpha_rad']):.3f} deg at {cond}"
-        assert abs(r["d_elevator_rad"]) <= TARGET_ELEVATOR_RAD, f"elevator off by {r['d_elevator_rad']:.5f} rad at {cond}"
+        assert abs(r["d_alpha_rad"]) <= TARGET_ALPHA_RAD, (
+            f"alpha off by {np.degrees(r['d_alpha_rad']):.3f} deg at {cond}")
+        assert abs(r["d_elevator_rad"]) <= TARGET_ELEVATOR_RAD, (
+            f"elevator off by {r['d_elevator_rad']:.5f} rad at {cond}")
         assert abs(r["d_throttle"]) <= TARGET_THROTTLE, f"throttle off by {r['d_throttle']:.4f} at {cond}"
 
 

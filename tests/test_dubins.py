@@ -73,7 +73,8 @@ def _first_turn(path):
 
 
 def _random_poses(rng, n, scale):
-    return [((*rng.uniform(-scale, scale, 2), rng.uniform(-4, 4)), (*rng.uniform(-scale, scale, 2), rng.uniform(-4, 4)))
+    return [((*rng.uniform(-scale, scale, 2), rng.uniform(-4, 4)),
+             (*rng.uniform(-scale, scale, 2), rng.uniform(-4, 4)))
             for _ in range(n)]
 
 
@@ -94,14 +95,16 @@ def test_goal_to_the_east_behind_starts_with_a_right_turn():
 
 
 def test_turn_radius_from_bank_limit():
-    assert turn_radius_m(150.0, math.radians(30)) == pytest.approx(150 ** 2 / (9.80665 * math.tan(math.radians(30))))
+    assert turn_radius_m(150.0, math.radians(30)) == pytest.approx(
+        150 ** 2 / (9.80665 * math.tan(math.radians(30))))
 
 
 # ---------------------------------------------------------------------- closed forms
 def test_straight_line():
     p = shortest_path((10.0, 20.0, 0.3), (10 + 5000 * math.cos(0.3), 20 + 5000 * math.sin(0.3), 0.3), 800.0)
     assert p.length == pytest.approx(5000.0, abs=1e-6)
-    assert p.segment_lengths_m[0] == pytest.approx(0, abs=1e-6) and p.segment_lengths_m[2] == pytest.approx(0, abs=1e-6)
+    assert p.segment_lengths_m[0] == pytest.approx(0, abs=1e-6)
+    assert p.segment_lengths_m[2] == pytest.approx(0, abs=1e-6)
 
 
 def test_pure_quarter_turn():
@@ -139,7 +142,8 @@ def test_goal_close_ahead_reversed_is_a_ccc_no_longer_than_handbuilt_alternative
     p = shortest_path((0, 0, 0), (100.0, 0.0, math.pi), r)
     # a hand-built feasible alternative: the RSR path (always exists) is no shorter
     assert p.length <= candidate_paths((0, 0, 0), (100.0, 0.0, math.pi), r)["RSR"].length + 1e-9
-    assert p.length == pytest.approx(min(walker_lengths((0, 0, 0), (100.0, 0.0, math.pi), r).values()), rel=1e-10)
+    assert p.length == pytest.approx(min(walker_lengths((0, 0, 0), (100.0, 0.0, math.pi), r).values()),
+                                     rel=1e-10)
     assert p.word in ("RLR", "LRL")
 
 
@@ -147,7 +151,8 @@ def test_degenerate_cases():
     r = 500.0
     assert shortest_path((1.0, 2.0, 0.7), (1.0, 2.0, 0.7), r).length == pytest.approx(0.0, abs=1e-9)
     same_place_turned = shortest_path((0, 0, 0), (0, 0, math.pi / 2), r)
-    assert same_place_turned.length == pytest.approx(min(walker_lengths((0, 0, 0), (0, 0, math.pi / 2), r).values()))
+    assert same_place_turned.length == pytest.approx(
+        min(walker_lengths((0, 0, 0), (0, 0, math.pi / 2), r).values()))
     inside = shortest_path((0, 0, 0), (10.0, 300.0, 0.0), r)  # goal inside the right turning circle
     assert np.allclose(inside.end[:2], (10.0, 300.0), atol=1e-6)
 
@@ -215,7 +220,8 @@ def test_crossing_of_two_straight_paths_and_head_on_approach():
     a = shortest_path((0.0, -1000.0, math.pi / 4), (2000.0, 1000.0, math.pi / 4), 500.0)
     b = shortest_path((0.0, 1000.0, -math.pi / 4), (2000.0, -1000.0, -math.pi / 4), 500.0)
     c = path_crossings(a, b)
-    assert len(c) == 1 and c[0].x_m == pytest.approx(1000.0, abs=0.1) and c[0].y_m == pytest.approx(0.0, abs=0.1)
+    assert len(c) == 1
+    assert c[0].x_m == pytest.approx(1000.0, abs=0.1) and c[0].y_m == pytest.approx(0.0, abs=0.1)
     ap = closest_approach(a, b, 100.0, 100.0, dt_s=0.01)
     assert ap.distance_m < 1.0 and ap.t_s == pytest.approx(1000 * math.sqrt(2) / 100.0, abs=0.02)
     far = shortest_path((0.0, 5000.0, 0.0), (3000.0, 5000.0, 0.0), 500.0)

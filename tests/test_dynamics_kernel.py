@@ -89,7 +89,8 @@ def test_derivative_equals_numpy_eq1(params, scale):
     got = derivatives_by("numba", X, T, u, params, scale, w1, md)
     assert_rel(got, ref)
     # Without disturbances (the reference's None) too.
-    assert_rel(derivatives_by("numba", X, T, u, params, scale), derivatives_by("numpy", X, T, u, params, scale))
+    assert_rel(derivatives_by("numba", X, T, u, params, scale),
+               derivatives_by("numpy", X, T, u, params, scale))
 
 
 @pytest.mark.parametrize("scale", SCALES, ids=["k1", "k1.5", "k_axes"])
@@ -138,7 +139,9 @@ def test_engine_map_kernel_is_bitwise_numpy_including_clamping():
     thr[:21] = e.throttle_table
     V[21:26] = e.speed_table_mps
     h[26:31] = e.altitude_table_m
-    thr[31:35], V[35:39], h[39:43] = [0.0, 1.0, -1.0, 2.0], [110.0, 190.0, 0.0, 1e3], [2000.0, 4000.0, -1e3, 2e4]
+    thr[31:35] = [0.0, 1.0, -1.0, 2.0]
+    V[35:39] = [110.0, 190.0, 0.0, 1e3]
+    h[39:43] = [2000.0, 4000.0, -1e3, 2e4]
     pk = pp.pack_params(P)
     got = call_kernel(thrust_n_kernel, (thr, V, h, pk), n)
     np.testing.assert_array_equal(got, thrust_n(thr, V, h, P))

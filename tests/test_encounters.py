@@ -37,7 +37,8 @@ IDS = [k if a is None else f"{k}_{a}" for k, a in CASES]
 
 
 def _scenario(kind, angle, method):
-    return scenario_from_document(tomllib.loads(encounter(kind, angle, method)), f"encounter_{kind}_{angle}.toml")
+    return scenario_from_document(tomllib.loads(encounter(kind, angle, method)),
+                                  f"encounter_{kind}_{angle}.toml")
 
 
 _RUNS: dict = {}
@@ -55,8 +56,9 @@ def test_planned_paths_meet_in_space_and_time(kind, angle):
     sc = _scenario(kind, angle, "paper")
     res = plan(sc)["results"]["paper"]
     t = np.arange(0.0, sc.duration_s, 0.1)
-    P = predict_positions(res.paths, np.asarray(sc.aircraft.speed_mps), sc.speeds.V_min_mps, sc.speeds.V_max_mps,
-                          sc.formation.heading_rad, t)
+    P = predict_positions(
+        res.paths, np.asarray(sc.aircraft.speed_mps), sc.speeds.V_min_mps, sc.speeds.V_max_mps,
+        sc.formation.heading_rad, t)
     n = P.shape[0]
     for i in range(n):
         for j in range(i + 1, n):
@@ -90,7 +92,8 @@ def test_paper_method_reproduces_its_known_minimum(kind, angle, update_reference
         ref[key] = got
         REFERENCE.write_text(json.dumps(dict(sorted(ref.items())), indent=1) + "\n")
     ref = _reference()
-    assert ref is not None and key in ref, f"{REFERENCE} lacks {key}: run python -m pytest --update-reference once"
+    assert ref is not None and key in ref, (
+        f"{REFERENCE} lacks {key}: run python -m pytest --update-reference once")
     assert got["min_separation_m"] == pytest.approx(ref[key]["min_separation_m"], abs=2.0)
     assert got["collides"] == ref[key]["collides"], (
         f"{key}: the paper's method {'now collides' if got['collides'] else 'no longer collides'}")

@@ -143,7 +143,8 @@ def test_states_figure_plots_v_phi_theta_psi_h_and_phase_lines():
         for i, ln in enumerate(data):
             np.testing.assert_allclose(ln.get_ydata(), exp[:, i], rtol=1e-12)
             np.testing.assert_array_equal(ln.get_xdata(), t)
-        vl = {ln.get_gid(): ln.get_xdata()[0] for ln in ax.get_lines() if (ln.get_gid() or "").startswith("phase-")}
+        vl = {ln.get_gid(): ln.get_xdata()[0] for ln in ax.get_lines()
+              if (ln.get_gid() or "").startswith("phase-")}
         assert vl == {"phase-accompanying": 30.0, "phase-tight": 60.0}  # NaN skipped
     # the unwrapped heading is continuous although the input wraps
     psi = fig.axes[3].get_lines()[0].get_ydata()

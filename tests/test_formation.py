@@ -30,7 +30,8 @@ def test_rotation_forward_right_up():
     o = rng.normal(size=(6, 3)) * 1000
     for psi in rng.uniform(-4, 4, 5):  # distances preserved, rotation about the vertical only
         w = offsets_to_world(o, psi)
-        assert np.allclose(np.linalg.norm(w[:, None] - w[None], axis=-1), np.linalg.norm(o[:, None] - o[None], axis=-1))
+        assert np.allclose(np.linalg.norm(w[:, None] - w[None], axis=-1),
+                           np.linalg.norm(o[:, None] - o[None], axis=-1))
         assert np.allclose(w[:, 2], o[:, 2])
 
 

@@ -30,12 +30,14 @@ def _reaches_all(A: np.ndarray, nodes: list[int], start: int, reverse: bool) -> 
 
 def strongly_connected_bfs(A: np.ndarray, nodes: list[int]) -> bool:
     """Every node reaches, and is reached from, the first one (an implementation independent of scipy)."""
-    return len(nodes) <= 1 or (_reaches_all(A, nodes, nodes[0], False) and _reaches_all(A, nodes, nodes[0], True))
+    return len(nodes) <= 1 or (_reaches_all(A, nodes, nodes[0], False)
+                               and _reaches_all(A, nodes, nodes[0], True))
 
 
 def _families(n: int):
     off = formation_offsets("v", n, 1000.0, 100.0)
-    out = {"paper": g1_edges("paper", n), "ring": g1_edges("ring", n), "chain_ring": g1_edges("chain_ring", n)}
+    out = {"paper": g1_edges("paper", n), "ring": g1_edges("ring", n),
+           "chain_ring": g1_edges("chain_ring", n)}
     for k in (1, 2, 3):
         if k <= n - 1:
             out[f"nearest:{k}"] = g1_edges(f"nearest:{k}", n, off)

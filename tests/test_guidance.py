@@ -1,4 +1,7 @@
-"""Fleet guidance (assembly.guidance): potential-field blend, rule of the air, the whole mission kinematically."""
+"""Fleet guidance (assembly.guidance).
+
+The potential-field blend, the rule of the air, and the whole mission flown kinematically.
+"""
 import dataclasses
 import math
 
@@ -134,8 +137,10 @@ def test_paper_mission_on_kinematic_fleet(sc):
     assert sum(e[2] == "arrived" for e in events) == sc.n and np.isfinite(m.arrival_time_s).all()
     assert rec["dmin"] > sc.apf.z_min_m  # measured 195 m (aircraft 2 and 3)
     assert rec["d23"] < sc.topology.comm_radius_m and rec["w23"] > 0.5  # the G2 link of the encounter
-    rms, _ = cs.formation_error(X, g.tight_offsets_m, sc.formation.track_point_a_m, sc.formation.track_point_b_m)
-    assert rms < sc.phases.complete_position_error_m and np.ptp(X[:, S.V]) < sc.phases.complete_speed_spread_mps
+    rms, _ = cs.formation_error(X, g.tight_offsets_m, sc.formation.track_point_a_m,
+                                sc.formation.track_point_b_m)
+    assert rms < sc.phases.complete_position_error_m
+    assert np.ptp(X[:, S.V]) < sc.phases.complete_speed_spread_mps
 
 
 def test_avoidance_velocity_is_capped_and_always_turns_right():

@@ -47,7 +47,8 @@ def random_beliefs(rng, X):
 def test_follow_kernel_matches_follow(paper, n):
     sc = paper
     rng = np.random.default_rng(n)
-    start = np.column_stack([rng.uniform(-20000, 0, n), rng.uniform(-5000, 5000, n), rng.uniform(2500, 3500, n)])
+    start = np.column_stack([rng.uniform(-20000, 0, n), rng.uniform(-5000, 5000, n),
+                             rng.uniform(2500, 3500, n)])
     pts = np.column_stack([rng.uniform(5000, 9000, n), rng.uniform(-3000, 3000, n), np.full(n, 3000.0)])
     R = dubins.planning_radius_m(sc.dubins.bank_limit_rad, sc.dubins.planning_speed_mps)
     paths = [dubins.plan_path(start[i], rng.uniform(-3, 3), pts[i], 0.3, R, sc.dubins.max_climb_angle_rad)
@@ -78,8 +79,8 @@ def test_tight_commands_kernel_matches_tight_commands(paper, n):
             A = rng.uniform(0, 1, (n, n)) * (rng.uniform(size=(n, n)) < 0.5)
             off, th0 = rng.normal(size=(n, 3)) * 500, rng.normal(size=n) * 0.05
             for Xh in (None, random_beliefs(rng, X)):
-                a = consensus.tight_commands(X, A, off, frame, th0, 150.0, sc.gains, limits, Xh=Xh, method="numba")
-                b = consensus.tight_commands(X, A, off, frame, th0, 150.0, sc.gains, limits, Xh=Xh, method="numpy")
+                a, b = (consensus.tight_commands(X, A, off, frame, th0, 150.0, sc.gains, limits, Xh=Xh,
+                                                 method=m) for m in ("numba", "numpy"))
                 assert close(a, b)
 
 
@@ -101,7 +102,8 @@ def test_arrival_topology_and_field_kernels_match_their_references(paper, n):
                 ta_, tb_ = (topology.adjacency(X, g1, sc.topology, variable, Xh=beliefs, heard=h, method=m)
                             for m in ("numba", "numpy"))
                 assert all(close(getattr(ta_, k), getattr(tb_, k)) for k in ("A1", "A2", "A", "distances_m"))
-                Fa, Fb = (apf.repulsive_force(X, ta_.A, sc.apf, Xh=beliefs, method=m) for m in ("numba", "numpy"))
+                Fa, Fb = (apf.repulsive_force(X, ta_.A, sc.apf, Xh=beliefs, method=m)
+                          for m in ("numba", "numpy"))
                 assert close(Fa, Fb, rtol=1e-11)  # sums of pair forces up to 1e4 m/s
         la, lb = (topology.link_state(ta_.A2, 0.5, Fa, method=m) for m in ("numba", "numpy"))
         assert all(np.array_equal(x, y) for x, y in zip(la, lb))
@@ -119,19 +121,21 @@ def test_blend_phase_laws_and_finish_kernels_match_their_references(n):
         assert all(close(x, y) for x, y in zip(a, b))
         X = random_fleet(rng, n)
         ph = rng.integers(0, 6, n)
-        args = (ph, True, rng.uniform(130, 170, n), rng.uniform(-3, 3, n), rng.uniform(2900, 3100, n), X, 0.087,
-                10.0, rng.normal(size=n) * 0.3, rng.uniform(-3, 3, n), rng.normal(size=n) * 0.05,
-                rng.uniform(130, 170, n), rng.uniform(130, 170, n), rng.normal(size=(n, 4)), rng.normal(size=n) * 0.05,
-                F)
+        args = (ph, True, rng.uniform(130, 170, n), rng.uniform(-3, 3, n), rng.uniform(2900, 3100, n), X,
+                0.087, 10.0, rng.normal(size=n) * 0.3, rng.uniform(-3, 3, n), rng.normal(size=n) * 0.05,
+                rng.uniform(130, 170, n), rng.uniform(130, 170, n), rng.normal(size=(n, 4)),
+                rng.normal(size=n) * 0.05, F)
         for wings_level in (False, True):
             for standby_field in (False, True):
-                la, lb = (guidance.phase_laws(*args, wings_level, standby_field, method=m) for m in ("numba", "numpy"))
+                la, lb = (guidance.phase_laws(*args, wings_level, standby_field, method=m)
+                          for m in ("numba", "numpy"))
                 assert all(close(x, y) for x, y in zip(la, lb))
         law, Fm = la
         V0 = rng.uniform(130, 170, n)
         for prev in (None, V0):
-            ca, cb = (guidance.finish_commands(a[0], a[1], a[2], Fm, law, args[14], 130.0, 170.0, 0.17, prev, 0.1,
-                                               method=m) for m in ("numba", "numpy"))
+            ca, cb = (guidance.finish_commands(
+                a[0], a[1], a[2], Fm, law, args[14], 130.0, 170.0, 0.17, prev, 0.1,
+                method=m) for m in ("numba", "numpy"))
             assert close(ca, cb)
 
 

@@ -54,7 +54,8 @@ def test_eso_backstepping_tracks_better_than_plain(runs):
     assert a["phi_rad"] < 0.9 * b["phi_rad"]
     assert a["theta_rad"] < 0.5 * b["theta_rad"]
     assert a["V_mps"] < 0.5 * b["V_mps"]
-    assert s_eso["rms_tracking_error_vs_command"]["theta_rad"] < s_plain["rms_tracking_error_vs_command"]["theta_rad"]
+    assert (s_eso["rms_tracking_error_vs_command"]["theta_rad"]
+            < s_plain["rms_tracking_error_vs_command"]["theta_rad"])
 
 
 def test_controls_within_limits(runs):
@@ -97,12 +98,14 @@ def test_kernel_equals_numpy_reference(use_eso):
     b.reset(X0, trim)
     for k in range(25):
         X = X0 + rng.normal(scale=0.01, size=X0.shape) * (k + 1)
-        cmd = np.column_stack([rng.uniform(120, 180, n), rng.uniform(-0.6, 0.6, n),
-                               rng.uniform(-0.1, 0.2, n), np.where(rng.random(n) < 0.5, np.nan, rng.uniform(-3, 3, n))])
+        cmd = np.column_stack([
+            rng.uniform(120, 180, n), rng.uniform(-0.6, 0.6, n),
+            rng.uniform(-0.1, 0.2, n), np.where(rng.random(n) < 0.5, np.nan, rng.uniform(-3, 3, n))])
         ua = a.update(k / 60, X, cmd)
         ub = b.update(k / 60, X, cmd)
         np.testing.assert_allclose(ua, ub, rtol=1e-12, atol=1e-13)
-    for attr in ("w1_hat", "w2_hat", "chi_V", "x2d", "x1d", "V_ref", "thrust_demand_n", "speed_disturbance_hat"):
+    for attr in ("w1_hat", "w2_hat", "chi_V", "x2d", "x1d", "V_ref", "thrust_demand_n",
+                 "speed_disturbance_hat"):
         np.testing.assert_allclose(getattr(a, attr), getattr(b, attr), rtol=1e-12, atol=1e-12, err_msg=attr)
     np.testing.assert_array_equal(a.surface_rate_limited, b.surface_rate_limited)
     np.testing.assert_array_equal(a.thrust_saturated, b.thrust_saturated)
@@ -187,7 +190,8 @@ def test_fdm_error_mid_run_keeps_record(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_full_sequence_cli(tmp_path):
     for flag, d in (([], "eso"), (["--no-eso"], "plain")):
-        assert check.main(["--fdm", "analytic", "--out", str(tmp_path / d), "--eso-bandwidth-scale", "3"] + flag) == 0
+        assert check.main(["--fdm", "analytic", "--out", str(tmp_path / d), "--eso-bandwidth-scale", "3"]
+                          + flag) == 0
     a = json.loads((tmp_path / "eso" / "summary.json").read_text())
     b = json.loads((tmp_path / "plain" / "summary.json").read_text())
     ra, rb = a["rms_tracking_error_vs_filtered_reference"], b["rms_tracking_error_vs_filtered_reference"]

@@ -141,6 +141,7 @@ def test_full_cli_run_on_jsbsim(tmp_path):
     # measured plain: V 2.11, phi 0.0078, theta 0.0064 -> worse on V and theta
     assert b["V_mps"] > 1.1 * a["V_mps"] and b["theta_rad"] > 1.25 * a["theta_rad"]
     # measured x3 ESO: V 1.83, phi 0.0057, theta 0.0013 -> better than plain on every channel
-    assert c["phi_rad"] < 0.85 * b["phi_rad"] and c["theta_rad"] < 0.3 * b["theta_rad"] and c["V_mps"] < b["V_mps"]
+    assert c["phi_rad"] < 0.85 * b["phi_rad"] and c["theta_rad"] < 0.3 * b["theta_rad"]
+    assert c["V_mps"] < b["V_mps"]
     for v in s.values():
         assert v["limits"]["surfaces_within_limits"] and v["limits"]["throttle_within_limits"]

@@ -49,7 +49,8 @@ FAULT = "\n[[faults]]\naircraft = {a}\nt_s = {t}\n"  # one [[faults]] table appe
 
 # (id, scenario text or bytes, extra arguments, text the message must contain)
 SCENARIO_CASES = [
-    ("g1-not-a-list", edit("g1_edges = [[1, 2], [2, 4], [4, 5], [5, 3], [3, 1]]", "g1_edges = 5"), [], "g1_edges"),
+    ("g1-not-a-list", edit("g1_edges = [[1, 2], [2, 4], [4, 5], [5, 3], [3, 1]]", "g1_edges = 5"), [],
+     "g1_edges"),
     ("apf-not-a-table", PAPER.replace("[apf]", "[apf_old]").replace("[scenario]", "apf = 5\n[scenario]"), [],
      "[apf]"),
     ("inner-loop-a-list", "inner_loop = [1]\n" + PAPER.replace("[inner_loop]", "[inner_loop_x]"), [],
@@ -60,8 +61,10 @@ SCENARIO_CASES = [
     ("duration-0", edit("duration_s = 450.0", "duration_s = 0"), [], "duration_s"),
     ("altitude-0-jsbsim", edit("[-9000.0, -500.0, 3000.0]", "[-9000.0, -500.0, 0.0]"), ["--fdm", "jsbsim"],
      "position_m[0][2]"),
-    ("altitude-below-0", edit("[-9000.0, -500.0, 3000.0]", "[-9000.0, -500.0, -100.0]"), [], "position_m[0][2]"),
-    ("altitude-too-high", edit("[7000.0, 6000.0, 3000.0]", "[7000.0, 6000.0, 9000.0]"), [], "position_m[3][2]"),
+    ("altitude-below-0", edit("[-9000.0, -500.0, 3000.0]", "[-9000.0, -500.0, -100.0]"), [],
+     "position_m[0][2]"),
+    ("altitude-too-high", edit("[7000.0, 6000.0, 3000.0]", "[7000.0, 6000.0, 9000.0]"), [],
+     "position_m[3][2]"),
     ("aero-k-bool", edit("aero_k = 1.5", "aero_k = true"), [], "aero_k"),
     ("aero-k-string", edit("aero_k = 1.5", 'aero_k = "x"'), [], "aero_k"),
     ("aero-k-axis", edit("aero_k = 1.5", "aero_k = { drag = 1.2, lift = \"a\" }"), [], "aero_k.lift"),
@@ -79,8 +82,8 @@ SCENARIO_CASES = [
     ("zmin-above-zmax", edit("z_min_m = 150.0", "z_min_m = 950.0"), [], "z_max_m"),
     ("vmin-above-vmax", edit("V_min_mps = 130.0", "V_min_mps = 180.0"), [], "V_max_mps"),
     ("vmax-outside-envelope", edit("V_max_mps = 170.0", "V_max_mps = 300.0"), [], "V_max_mps"),
-    ("track-b-equals-a", edit("track_point_b_m = [95000.0, 0.0, 3000.0]", "track_point_b_m = [5000.0, 0.0, 3000.0]"),
-     [], "track_point_b_m"),
+    ("track-b-equals-a", edit("track_point_b_m = [95000.0, 0.0, 3000.0]",
+                              "track_point_b_m = [5000.0, 0.0, 3000.0]"), [], "track_point_b_m"),
     ("unknown-section", PAPER + "\n[bogus]\nx = 1\n", [], "[bogus]"),
     # aircraft 3 500 m east of aircraft 1, head-on: they would pass within z_min 1.7 s after the start
     ("start-in-conflict", edit("[-10000.0, -1000.0, 3000.0]", "[-9000.0, 0.0, 3000.0]").replace(
@@ -94,7 +97,8 @@ SCENARIO_CASES = [
     ("position-string", edit("[-9000.0, -500.0, 3000.0]", '[-9000.0, "a", 3000.0]'), [], "position_m[0][1]"),
     ("position-nan", edit("[-9000.0, -500.0, 3000.0]", "[-9000.0, nan, 3000.0]"), [], "position_m[0][1]"),
     ("position-2-columns", edit("[-9000.0, -500.0, 3000.0]", "[-9000.0, -500.0]"), [], "position_m"),
-    ("start-too-close", edit("[-10000.0, -1000.0, 3000.0]", "[-10000.0, 1050.0, 3000.0]"), [], "position_m[2]"),
+    ("start-too-close", edit("[-10000.0, -1000.0, 3000.0]", "[-10000.0, 1050.0, 3000.0]"), [],
+     "position_m[2]"),
     ("speed-outside-vmin-vmax", edit("speed_mps = [150.0, 150.0, 150.0, 150.0, 150.0]",
                                      "speed_mps = [150.0, 150.0, 150.0, 150.0, 175.0]"), [], "speed_mps[4]"),
     ("control-not-divisor", edit("control_hz = 40", "control_hz = 50"), [], "control_hz"),
@@ -105,8 +109,8 @@ SCENARIO_CASES = [
                              "g1_edges = [[1, 2], [2, 4], [4, 5], [5, 3], [3, 9]]"), [], "g1_edges[4]"),
     ("g1-unknown-generator", edit("g1_edges = [[1, 2], [2, 4], [4, 5], [5, 3], [3, 1]]", 'g1_edges = "star"'),
      [], "g1_edges"),
-    ("allocation-method", edit('method = "paper"            # "paper"', 'method = "greedy"            # "paper"'),
-     [], "method"),
+    ("allocation-method", edit('method = "paper"            # "paper"',
+                               'method = "greedy"            # "paper"'), [], "method"),
     ("seed-negative", edit("seed = 1", "seed = -1"), [], "seed"),
     ("seed-float", edit("seed = 1", "seed = 1.5"), [], "seed"),
     ("name-number", edit('name = "paper"', "name = 5"), [], "name"),
@@ -114,7 +118,8 @@ SCENARIO_CASES = [
     ("comm-radius-negative", edit("comm_radius_m = 1800.0", "comm_radius_m = -1.0"), [], "comm_radius_m"),
     ("K1-short", add("inner_loop", "K1 = [1.0, 2.0]"), [], "K1"),
     ("eso-mu-above-1", add("inner_loop", "eso_mu = [0.5, 0.5, 0.25, 2.0]"), [], "eso_mu[3]"),
-    ("duplicate-offsets", edit("[-3000.0, 3000.0, 0.0],\n]", "[-3000.0, -3000.0, 0.0],\n]"), [], "loose_offsets_m[4]"),
+    ("duplicate-offsets", edit("[-3000.0, 3000.0, 0.0],\n]", "[-3000.0, -3000.0, 0.0],\n]"), [],
+     "loose_offsets_m[4]"),
     ("tight-offsets-4-rows", edit("  [-1300.0, 1300.0, 100.0],\n]", "]"), [], "tight_offsets_m"),
     ("heading-string", edit("heading_deg = 0.0", 'heading_deg = "north"'), [], "heading_deg"),
     ("gains-negative", edit("K_V = 0.2", "K_V = -0.2"), [], "K_V"),
@@ -136,11 +141,12 @@ SCENARIO_CASES = [
      "[[faults]][3] aircraft"),
     ("faults-not-tables", "faults = [1, 2]\n" + PAPER, [], "[[faults]][0]"),
     ("faults-a-table", "faults = { aircraft = 2 }\n" + PAPER, [], "[[faults]]"),
-    ("fault-after-duration-arg", PAPER + FAULT.format(a=2, t=300.0), ["--duration", "200"], "[[faults]][0] t_s"),
-    ("loss-timeout-too-short", PAPER + FAULT.format(a=2, t=100.0) + "\n[loss]\nheartbeat_timeout_s = 0.5\n", [],
-     "heartbeat_timeout_s"),
-    ("loss-period-not-steps", PAPER + FAULT.format(a=2, t=100.0) + "\n[loss]\nheartbeat_period_s = 0.25\n", [],
-     "heartbeat_period_s"),
+    ("fault-after-duration-arg", PAPER + FAULT.format(a=2, t=300.0), ["--duration", "200"],
+     "[[faults]][0] t_s"),
+    ("loss-timeout-too-short", PAPER + FAULT.format(a=2, t=100.0) + "\n[loss]\nheartbeat_timeout_s = 0.5\n",
+     [], "heartbeat_timeout_s"),
+    ("loss-period-not-steps", PAPER + FAULT.format(a=2, t=100.0) + "\n[loss]\nheartbeat_period_s = 0.25\n",
+     [], "heartbeat_period_s"),
     ("loss-slot-rule", add("loss", 'slot_rule = "shuffle"'), [], "slot_rule"),
     ("no-aircraft", "[scenario]\nduration_s = 10.0\n", [], "[aircraft]"),
     ("empty-file", "", [], "[aircraft]"),
@@ -227,16 +233,16 @@ def test_hostile_files_through_the_real_process_have_no_traceback(tmp_path, cont
     path = tmp_path / "bad.toml"
     path.write_bytes(content)
     proc = subprocess.run([sys.executable, "-m", "assembly.run", "--fdm", "analytic", "--scenario", str(path),
-                           "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True, timeout=120,
-                          cwd=REPO)
+                           "--out", str(tmp_path / "o"), "--quiet"],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
     assert proc.returncode == 2
     _assert_one_line_error(proc.stderr, key)
 
 
 def test_duration_inf_through_the_real_process(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "assembly.run", "--fdm", "analytic", "--duration", "inf",
-                           "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True, timeout=120,
-                          cwd=REPO)
+                           "--out", str(tmp_path / "o"), "--quiet"],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
     assert proc.returncode == 2
     _assert_one_line_error(proc.stderr, "--duration")
 
@@ -268,9 +274,10 @@ def test_readme_scenario_table_is_the_generated_one():
 def test_a_minimal_scenario_gets_exactly_the_documented_defaults(tmp_path):
     """Only [aircraft]: every other value must be the README table's default."""
     p = tmp_path / "minimal.toml"
-    p.write_text("[aircraft]\nposition_m = [[0.0, 0.0, 3000.0], [-1500.0, 0.0, 3000.0], [-3000.0, 0.0, 3000.0],"
-                 " [-4500.0, 0.0, 3000.0], [-6000.0, 0.0, 3000.0]]\nyaw_deg = [0.0, 0.0, 0.0, 0.0, 0.0]\n"
-                 "speed_mps = [150.0, 150.0, 150.0, 150.0, 150.0]\n")
+    p.write_text(
+        "[aircraft]\nposition_m = [[0.0, 0.0, 3000.0], [-1500.0, 0.0, 3000.0], [-3000.0, 0.0, 3000.0],"
+        " [-4500.0, 0.0, 3000.0], [-6000.0, 0.0, 3000.0]]\nyaw_deg = [0.0, 0.0, 0.0, 0.0, 0.0]\n"
+        "speed_mps = [150.0, 150.0, 150.0, 150.0, 150.0]\n")
     sc = load_scenario(p)
     rows = _table_rows((REPO / "README.md").read_text())
     checked = 0
@@ -301,7 +308,8 @@ def test_a_minimal_scenario_gets_exactly_the_documented_defaults(tmp_path):
     assert f.track_point_a_m == f.reference_point_m
     np.testing.assert_allclose(f.track_point_b_m, np.add(f.reference_point_m, (f.track_length_m, 0.0, 0.0)))
     paper = load_scenario("paper").formation
-    np.testing.assert_allclose(f.loose_offsets_m, paper.loose_offsets_m, atol=1e-9)  # the generated V: the paper's
+    # the generated V: the paper's
+    np.testing.assert_allclose(f.loose_offsets_m, paper.loose_offsets_m, atol=1e-9)
     np.testing.assert_allclose(f.tight_offsets_m, paper.tight_offsets_m, atol=1e-9)
     assert sc.g1_edges == ((1, 2), (2, 4), (4, 5), (5, 3), (3, 1))
     assert sc.inner_loop_gains().k_psi_phi == sc.gains.K_psi_phi
@@ -313,7 +321,8 @@ def test_code_defaults_are_the_documented_choices():
     from assembly.apf import ApfParams
     from assembly.scenario import Gains
 
-    assert (ApfParams().b, ApfParams().c_m, ApfParams().z_min_m, ApfParams().z_max_m) == (1e5, 300.0, 150.0, 900.0)
+    assert ((ApfParams().b, ApfParams().c_m, ApfParams().z_min_m, ApfParams().z_max_m)
+            == (1e5, 300.0, 150.0, 900.0))
     assert (Gains().K_psi, Gains().K_x) == (1.0, 0.05)
     assert sc.apf == ApfParams() and sc.gains == Gains()
 

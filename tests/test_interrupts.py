@@ -68,7 +68,8 @@ def sc():
 
 
 def _run(sc, out, duration=20.0, plots=True):
-    return Mission(sc, MissionOptions(fdm="analytic", duration_s=duration, seed=sc.seed, plots=plots)).run(out)
+    opts = MissionOptions(fdm="analytic", duration_s=duration, seed=sc.seed, plots=plots)
+    return Mission(sc, opts).run(out)
 
 
 def test_ctrl_c_while_figures_are_drawn_leaves_whole_figures_and_says_interrupted(sc, tmp_path, monkeypatch):

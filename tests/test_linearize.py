@@ -63,7 +63,8 @@ def test_identify_modes_through_the_12_state_layout():
     A = np.zeros((12, 12))
     lon = [S.V, S.alpha, S.q, S.theta]
     lat = [S.beta, S.p, S.r, S.phi]
-    A[np.ix_(lon, lon)] = np.block([[_block(-2 + 3j), np.zeros((2, 2))], [np.zeros((2, 2)), _block(-0.02 + 0.1j)]])
+    A[np.ix_(lon, lon)] = np.block([[_block(-2 + 3j), np.zeros((2, 2))],
+                                    [np.zeros((2, 2)), _block(-0.02 + 0.1j)]])
     A[np.ix_(lat, lat)] = np.diag([-5.0, -0.003, 0.0, 0.0])
     A[np.ix_(lat[2:], lat[2:])] = _block(-0.5 + 4j)
     m = modes_of(A)

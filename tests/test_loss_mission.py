@@ -61,8 +61,9 @@ def test_a_lost_aircraft_end_to_end(tmp_path):
     lat = s["detection_latency_s"]["4"]
     assert p.heartbeat_timeout_s - p.heartbeat_period_s < lat <= detection_latency_bound(
         "lost", p.heartbeat_period_s, p.heartbeat_timeout_s, dt, sc.comms.max_delay_s) + 1e-9
-    (lost,), (det,), (rep,), (real,) = (events(m, k) for k in ("aircraft_lost", "loss_detected", "g1_repaired",
-                                                               "reallocation"))
+    (lost,), (det,), (rep,), (real,) = (events(m, k) for k in (
+        "aircraft_lost", "loss_detected", "g1_repaired",
+        "reallocation"))
     assert lost[0] == pytest.approx(150.0) and det[0] == pytest.approx(150.0 + lat) and det[1] == 4
     assert det[0] <= rep[0] == real[0] == s["reallocation_t_s"][0]  # after the notice was acknowledged
     # the paper's ring 1 -> 2 -> 4 -> 5 -> 3 -> 1 without 4: its predecessor 2 links to its successor 5
@@ -146,7 +147,8 @@ def test_the_survivors_complete_their_formation_after_any_single_loss(aircraft, 
     sc, m, s = fly(aircraft, t_s, duration_s=BIG_DURATION_S)
     assert s["status"] == "completed", s["reason"]
     assert s["survivors"] == [a for a in range(1, 6) if a != aircraft]
-    assert s["phase_start_s"]["complete"] > s["reallocation_t_s"][0]  # the survivors' formation, after the loss
+    # the survivors' formation, after the loss
+    assert s["phase_start_s"]["complete"] > s["reallocation_t_s"][0]
     assert s["collisions"] == [] and present_min_separation(m) > sc.apf.z_min_m
     assert s["final_formation_rms_error_m"] < sc.phases.complete_position_error_m
 

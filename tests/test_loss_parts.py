@@ -77,7 +77,8 @@ def test_completion_is_judged_on_the_survivors_alone(sc):
     done = _until(m, sc, Xs, k_switch, k_switch + 400)
     hold = int(round(sc.phases.complete_hold_s / DT))
     assert done is not None and hold <= done - k_switch <= hold + 2
-    assert m.phase[3] == Phase.TIGHT and all(m.phase[members] == Phase.COMPLETE)  # the lost one is left as it was
+    # the lost one is left as it was
+    assert m.phase[3] == Phase.TIGHT and all(m.phase[members] == Phase.COMPLETE)
     assert m.fleet_phase == Phase.COMPLETE
 
 

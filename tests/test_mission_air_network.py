@@ -32,7 +32,8 @@ def test_steady_wind_drifts_the_ground_track_and_is_reported(tmp_path):
     wind = [3.0, 10.0, 0.0]
     _, s, traj = fly(tmp_path, "wind", {"wind.steady_wind_mps": wind})
     assert s["wind"]["steady_wind_mps"] == wind
-    np.testing.assert_allclose(traj[["wind_n", "wind_e", "wind_d"]].to_numpy(), [[3.0, 10.0, 0.0]] * len(traj))
+    np.testing.assert_allclose(traj[["wind_n", "wind_e", "wind_d"]].to_numpy(),
+                               [[3.0, 10.0, 0.0]] * len(traj))
     # ground speed from the positions (finite differences over 1 s) against the column
     a = traj[traj.aircraft == 1].set_index("t")
     vx = np.gradient(a.x.to_numpy(), a.index.to_numpy())
@@ -62,7 +63,8 @@ def test_runs_are_deterministic_per_seed_with_faults_on(tmp_path, overrides):
     fly(tmp_path, "c", overrides, seed=5)
     for f in ("trajectory.csv", "topology.csv", "events.csv"):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
-    assert (tmp_path / "a" / "trajectory.csv").read_bytes() != (tmp_path / "c" / "trajectory.csv").read_bytes()
+    assert ((tmp_path / "a" / "trajectory.csv").read_bytes()
+            != (tmp_path / "c" / "trajectory.csv").read_bytes())
 
 
 def test_a_perfect_network_through_the_message_path_flies_the_perfect_flight(tmp_path, monkeypatch):

@@ -39,7 +39,8 @@ def test_phase_sequence_events_once_and_arrivals(sc):
     d = far.copy()
     d[1] = sc.phases.arrival_radius_m - 1.0  # aircraft 2 within the radius
     ev = m.update(10.0, X, L, d)
-    assert [(e[1], e[2]) for e in ev] == [(2, "arrived"), (2, "phase")] and ev[1][3] == "POINT_ASSEMBLY -> HOLDING"
+    assert [(e[1], e[2]) for e in ev] == [(2, "arrived"), (2, "phase")]
+    assert ev[1][3] == "POINT_ASSEMBLY -> HOLDING"
     assert m.update(10.1, X, L, d) == []  # once only
     assert m.arrival_time_s[1] == 10.0 and np.isnan(m.arrival_time_s[[0, 2, 3, 4]]).all()
     assert m.fleet_phase == Phase.POINT_ASSEMBLY
@@ -78,7 +79,8 @@ def test_phase_sequence_events_once_and_arrivals(sc):
     assert ev[-1] == (tc + 2.0 + sc.phases.complete_hold_s, 0, "fleet_phase", "COMPLETE")
     assert all(m.phase == Phase.COMPLETE)
     assert m.update(tc + 100.0, Xt, L2, far) == []
-    starts = [m.fleet_phase_start_s[p] for p in (Phase.POINT_ASSEMBLY, Phase.ACCOMPANYING, Phase.TIGHT, Phase.COMPLETE)]
+    starts = [m.fleet_phase_start_s[p]
+              for p in (Phase.POINT_ASSEMBLY, Phase.ACCOMPANYING, Phase.TIGHT, Phase.COMPLETE)]
     assert starts == sorted(starts)
     assert np.all(np.diff(m.phase_start_s[:, [1, 3, 4, 5]], axis=1) >= 0)
 

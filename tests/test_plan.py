@@ -44,9 +44,11 @@ def test_files_json_and_csv_agree(outputs):
         for i in range(5):
             mine = [r for r in rows if int(r["aircraft"]) == i + 1]
             first, last = mine[0], mine[-1]
-            assert np.allclose([float(first["x_m"]), float(first["y_m"])], sc.aircraft.position_m[i, :2], atol=1e-3)
+            assert np.allclose([float(first["x_m"]), float(first["y_m"])], sc.aircraft.position_m[i, :2],
+                               atol=1e-3)
             k = a["assignment"][str(i + 1)] - 1
-            assert np.allclose([float(last["x_m"]), float(last["y_m"]), float(last["h_m"])], pts[k], atol=1e-3)
+            assert np.allclose([float(last["x_m"]), float(last["y_m"]), float(last["h_m"])], pts[k],
+                               atol=1e-3)
             assert float(last["s_m"]) == pytest.approx(a["aircraft"][i]["length_m"], abs=1e-3)
 
 

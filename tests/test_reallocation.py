@@ -38,11 +38,13 @@ def test_the_hysteresis_decides_exactly_at_the_gain(method):
     assert d0.new_m == pytest.approx(sum(L), rel=1e-9)
     assert d0.present_m == pytest.approx(rem.sum(), rel=1e-12)
     g = d0.gain_m
-    assert reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, params, g - 1.0, 0.0).reassigned
+    assert reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, params, g - 1.0,
+                               0.0).reassigned
     kept = reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, params, g + 1.0, 0.0)
     assert not kept.reassigned and np.array_equal(kept.assignment, ids)  # everyone keeps the point it holds
     f = g / d0.present_m
-    assert reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, params, 0.0, f * 0.999).reassigned
+    assert reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, params, 0.0,
+                               f * 0.999).reassigned
     assert not reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, params, 0.0,
                                    f * 1.001).reassigned
     # both thresholds must be passed: the metres alone or the fraction alone is not enough
@@ -53,8 +55,9 @@ def test_the_hysteresis_decides_exactly_at_the_gain(method):
 @pytest.mark.parametrize("method", ["paper", "optimal"])
 def test_a_fixed_aircraft_keeps_its_fixed_point(method):
     pos, yaw, pts, ids, rem = _crossed()
-    free = reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, AllocationParams(method=method),
-                               0.0, 0.0)
+    free = reallocate_en_route(
+        [3, 0, 4], pos, yaw, pts, ids, rem, 0.0, R, CLIMB, AllocationParams(method=method),
+        0.0, 0.0)
     assert free.reassigned and free.assignment[0] != ids[0]  # without the rule, aircraft 4 would move
     # aircraft 4 (0-based 3) is fixed to point 5 (0-based 4), the point it holds now
     params = AllocationParams(method=method, fixed={4: 5})
@@ -71,8 +74,9 @@ def test_fixed_aircraft_are_renumbered_into_the_sub_problem():
 
 
 def test_nobody_en_route_and_the_slot_rule():
-    d = reallocate_en_route([], np.zeros((0, 3)), [], np.zeros((0, 3)), [], [], 0.0, R, CLIMB, AllocationParams(),
-                            0.0, 0.0)
+    d = reallocate_en_route(
+        [], np.zeros((0, 3)), [], np.zeros((0, 3)), [], [], 0.0, R, CLIMB, AllocationParams(),
+        0.0, 0.0)
     assert not d.reassigned and d.result is None
     a = np.array([0, 1, 2, 4, 3])
     survivors = np.array([True, True, False, True, True])

@@ -107,7 +107,8 @@ def test_topology_round_trip_every_ordered_pair(tmp_path):
     exp = [(data["t"][k], i + 1, j + 1, data["d"][k, i, j], data["w"][k, i, j], int(data["g"][k, i, j]))
            for k in range(T) for i in range(n) for j in range(n) if i != j]
     exp = np.array(exp)
-    np.testing.assert_allclose(df[["t", "distance", "weight"]].to_numpy(), exp[:, [0, 3, 4]], rtol=REL, atol=1e-12)
+    np.testing.assert_allclose(df[["t", "distance", "weight"]].to_numpy(), exp[:, [0, 3, 4]], rtol=REL,
+                               atol=1e-12)
     np.testing.assert_array_equal(df[["i", "j", "in_g1"]].to_numpy(), exp[:, [1, 2, 5]].astype(int))
     assert df["in_g1"].isin([0, 1]).all()
 
@@ -155,7 +156,8 @@ def test_same_input_gives_identical_bytes(tmp_path):
     # different data -> different bytes (the check above is not vacuous)
     rec, _ = fake_run(seed=4)
     rec.write(tmp_path / "c", summary, PHASES)
-    assert (tmp_path / "a" / "trajectory.csv").read_bytes() != (tmp_path / "c" / "trajectory.csv").read_bytes()
+    assert ((tmp_path / "a" / "trajectory.csv").read_bytes()
+            != (tmp_path / "c" / "trajectory.csv").read_bytes())
 
 
 def test_summary_json_sorted_strict_and_typed(tmp_path):

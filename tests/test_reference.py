@@ -39,9 +39,11 @@ def sample(traj: pd.DataFrame) -> pd.DataFrame:
 
 
 def summary_figures(s: dict) -> dict:
-    return {k: s[k] for k in ("status", "assignment", "arrival_times_s", "phase_start_s", "min_separation_m",
-                              "min_separation_pair", "final_formation_rms_error_m", "final_speed_spread_mps")} | {
-        "n_collisions": len(s["collisions"]), "pair_2_3_max_weight_above_0_5": s["pair_2_3"]["max_weight"] > 0.5}
+    keys = ("status", "assignment", "arrival_times_s", "phase_start_s", "min_separation_m",
+            "min_separation_pair", "final_formation_rms_error_m", "final_speed_spread_mps")
+    return {k: s[k] for k in keys} | {
+        "n_collisions": len(s["collisions"]),
+        "pair_2_3_max_weight_above_0_5": s["pair_2_3"]["max_weight"] > 0.5}
 
 
 @pytest.mark.parametrize("fixture", ["paper_run", "paper_run_jsbsim"])
@@ -66,11 +68,14 @@ def test_paper_mission_matches_the_golden_reference(fixture, request, update_ref
         if name == "psi":
             d = wrap_pi(d)
         worst = np.abs(d).max()
-        assert worst <= TOLERANCE[name], f"{fdm}: {name} differs by up to {worst:.3g} (tolerance {TOLERANCE[name]})"
-    for key in ("status", "assignment", "min_separation_pair", "n_collisions", "pair_2_3_max_weight_above_0_5"):
+        assert worst <= TOLERANCE[name], (
+            f"{fdm}: {name} differs by up to {worst:.3g} (tolerance {TOLERANCE[name]})")
+    for key in ("status", "assignment", "min_separation_pair", "n_collisions",
+                "pair_2_3_max_weight_above_0_5"):
         assert figures[key] == want[key], key
     for key in ("min_separation_m", "final_formation_rms_error_m", "final_speed_spread_mps"):
         assert abs(figures[key] - want[key]) <= SUMMARY_TOLERANCE[key], (key, figures[key], want[key])
     for group in ("arrival_times_s", "phase_start_s"):
         for k, v in want[group].items():
-            assert abs(figures[group][k] - v) <= SUMMARY_TOLERANCE["times_s"], (group, k, figures[group][k], v)
+            assert abs(figures[group][k] - v) <= SUMMARY_TOLERANCE["times_s"], (
+                group, k, figures[group][k], v)

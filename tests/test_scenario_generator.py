@@ -25,7 +25,8 @@ def test_generated_scenarios_load_and_keep_their_promises(n, layout, tmp_path):
     p = sc.aircraft.position_m
     d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(n) * 1e18
     assert d.min() >= MIN_START_SPACING_M
-    assert np.all((sc.aircraft.speed_mps >= sc.speeds.V_min_mps) & (sc.aircraft.speed_mps <= sc.speeds.V_max_mps))
+    assert np.all((sc.aircraft.speed_mps >= sc.speeds.V_min_mps)
+                  & (sc.aircraft.speed_mps <= sc.speeds.V_max_mps))
     assert np.all(np.abs(p[:, 2] - 3000.0) <= 150.0 + 1e-9)
     tight = sc.formation.tight_offsets_m
     dt = np.linalg.norm(tight[:, None] - tight[None], axis=-1) + np.eye(n) * 1e18

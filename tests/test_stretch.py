@@ -145,7 +145,8 @@ def test_stretching_coordinates_the_predicted_arrivals(n, layout):
     L = np.array([p.length for p in st.paths])
     assert st.stretched.any()
     top = st.target_m * 0.5 * (V_min + V_max) / ((1 + m) * V_min)  # the window's top, L_max raised or not
-    assert np.all(L >= st.target_m) and np.all(L <= top + 1e-6) and top <= 1.5 * max(p.length for p in paths) + 1e-6
+    assert np.all(L >= st.target_m) and np.all(L <= top + 1e-6)
+    assert top <= 1.5 * max(p.length for p in paths) + 1e-6
     t, T, V = _arrivals(st.paths, v0, V_min, V_max)
     assert T == pytest.approx(L.max() / (0.5 * (V_min + V_max)))
     assert np.all((V >= (1 + m) * V_min - 1e-9) & (V <= 0.5 * (V_min + V_max) + 1e-9))
@@ -184,8 +185,9 @@ def test_the_paper_scenarios_keep_the_paper_paths_and_compression():
     # the rule itself leaves the paper's 120 s unchanged (its along-track share is 0.64)
     sc = load_scenario("paper")
     f, g, sp = sc.formation, sc.guidance, sc.speeds
-    assert consensus.compression_time_s(f.loose_offsets_m, f.tight_offsets_m, 120.0, sp.V_min_mps, sp.V_max_mps,
-                                        g.heading_deviation_limit_rad, g.pitch_deviation_limit_rad, 0.65) == 120.0
+    assert consensus.compression_time_s(
+        f.loose_offsets_m, f.tight_offsets_m, 120.0, sp.V_min_mps, sp.V_max_mps,
+        g.heading_deviation_limit_rad, g.pitch_deviation_limit_rad, 0.65) == 120.0
 
 
 def test_the_mission_flies_the_stretched_paths():
@@ -200,6 +202,7 @@ def test_the_mission_flies_the_stretched_paths():
     np.testing.assert_array_equal(m.stretch.stretched, L0 < m.stretch.target_m)
     assert all(isinstance(p, DetourPath) == bool(k) for p, k in zip(m.paths, m.stretch.stretched))
     np.testing.assert_allclose(m.guidance.tracks.length_m, L)  # the follower's tracks are the stretched paths
-    assert np.all(L >= m.stretch.target_m) and L.max() <= (1.0 + sc.dubins.stretch_max_raise) * L0.max() + 1e-6
+    assert np.all(L >= m.stretch.target_m)
+    assert L.max() <= (1.0 + sc.dubins.stretch_max_raise) * L0.max() + 1e-6
     stretched = sorted(e[1] for e in m.recorder.events if e[2] == "path_stretched")
     assert stretched == [int(i) + 1 for i in np.flatnonzero(m.stretch.stretched)]

@@ -65,7 +65,8 @@ def test_adjacency_rules_and_laplacian_rows(method):
 @METHODS
 def test_variable_link_forms_between_2_and_3_when_close(method):
     A1 = adjacency_from_edges(DEFAULT_G1_EDGES, 5)
-    pos = fleet_at(np.array([[0, 0, 0], [5000, 500, 0], [5000, -500, 0], [20000, 0, 0], [-20000, 0, 0]], float))
+    pos = fleet_at(np.array([[0, 0, 0], [5000, 500, 0], [5000, -500, 0], [20000, 0, 0], [-20000, 0, 0]],
+                            float))
     topo = adjacency(pos, A1, P, method=method)
     w = link_weight(1000.0, P)
     assert topo.A2[1, 2] == pytest.approx(w) and topo.A2[2, 1] == pytest.approx(w)

@@ -705,7 +705,8 @@ CHECKS: dict[tuple[str, str], Check] = {
 # Keys checked by a test of their own below (the wiring goes through a path the probes above do not see).
 OWN_TESTS = {
     ("aircraft", "model"): "test_the_aircraft_model_is_the_one_flown",
-    ("aircraft", "start_conflict_horizon_s"): "test_the_start_conflict_horizon_decides_which_starts_are_rejected",
+    ("aircraft", "start_conflict_horizon_s"):
+        "test_the_start_conflict_horizon_decides_which_starts_are_rejected",
     ("allocation", "chunk_segments"): "test_allocation_implementation_keys_reach_the_path_table",
     ("allocation", "kernels"): "test_allocation_implementation_keys_reach_the_path_table",
     ("avoidance", "strategic_rounds"): "test_strategic_rounds_reach_the_layer_planner",
