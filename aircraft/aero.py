@@ -15,6 +15,11 @@ from aircraft.atmosphere import isa
 from aircraft.params import AircraftParams
 from aircraft.state import S
 
+__all__ = [
+    "AERO_AXES", "aero_scale_vector", "wind_axes_in_body", "flight_condition", "alpha_tables", "coefficients",
+    "transfer_drag_coefficient", "forces_moments",
+]
+
 AERO_AXES: tuple[str, ...] = ("drag", "side", "lift", "roll", "pitch", "yaw")
 
 

@@ -18,6 +18,8 @@ from aircraft.fdm import TrimError
 from aircraft.params import AircraftParams
 from aircraft.state import N_STATE, S
 
+__all__ = ["TRIM_TOL", "THRUST_SCALE_N", "TrimPoint", "trim"]
+
 TRIM_TOL = 1e-10  # residual tolerance of the scaled accelerations
 THRUST_SCALE_N = 1.0e4  # unknown thrust is solved in units of 10 kN (conditioning)
 

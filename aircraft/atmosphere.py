@@ -3,6 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "R_AIR_JKGK", "GAMMA_AIR", "T0_K", "P0_PA", "LAPSE_KPM", "G0_MPS2", "EARTH_RADIUS_M", "TROPOPAUSE_M",
+    "isa",
+]
+
 R_AIR_JKGK = 287.05287  # specific gas constant of dry air, J/(kg K)
 GAMMA_AIR = 1.4
 T0_K = 288.15

@@ -29,9 +29,15 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from aircraft.dynamics import euler_rate_matrix  # noqa: F401  (the one g(x1), re-exported here)
+from aircraft.dynamics import euler_rate_matrix  # the one g(x1), re-exported here (in __all__)
 from simbase.angles import wrap_pi
 from simbase.units import DEG_TO_RAD, G0_MPS2
+
+__all__ = [
+    "euler_rate_matrix", "K_PSI_PHI", "BANK_LIMIT_RAD", "K_BETA_PER_S", "bank_reference",
+    "coordinated_yaw_rate", "solve3", "virtual_rate_command", "surface_command", "limit_surfaces",
+    "second_order_filter_matrices", "first_order_alpha",
+]
 
 K_PSI_PHI = 3.0  # Table 2: phi_ref = K_psi_phi (psi_cmd - psi) (+ phi_cmd), rad/rad
 BANK_LIMIT_RAD = 35.0 * DEG_TO_RAD  # choice: bank authority of the heading-hold loop

@@ -10,6 +10,8 @@ import numpy as np
 
 from aircraft.params import AircraftParams
 
+__all__ = ["thrust_curves_n", "thrust_n", "thrust_limits_n", "throttle_for_thrust"]
+
 
 def _bracket(grid: np.ndarray, x: np.ndarray):
     """Lower index (N,) and weight (N,) of ``x`` in the increasing ``grid`` (clamped)."""

@@ -28,6 +28,12 @@ import numpy as np
 from aircraft.state import check_dt
 from simbase.layout import Layout
 
+__all__ = [
+    "ESO_STATE", "Z1", "Z2", "Z3", "Z4", "N_ESO", "PAPER_ETA", "PAPER_MU", "FAL_DELTA",
+    "PAPER_BANDWIDTH_SCALE", "EULER_STABILITY_LIMIT", "fal", "effective_eta", "substeps_for",
+    "eso_derivative", "eso_step", "fal_divisors", "eso_step_one", "eso_step_kernel", "ExtendedStateObserver",
+]
+
 # Rows of the observer state z (4, N, 3): z1 -> x1, z2 -> x2, z3 -> w1_hat, z4 -> w2_hat.
 ESO_STATE = Layout("ESO state", [("z1", 1), ("z2", 1), ("z3", 1), ("z4", 1)])
 Z1, Z2, Z3, Z4 = ESO_STATE.z1, ESO_STATE.z2, ESO_STATE.z3, ESO_STATE.z4

@@ -13,6 +13,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+__all__ = ["FDMError", "TrimError", "FleetFDM", "LinearizableFDM", "IntervalFDM", "make_fdm"]
+
 
 class FDMError(RuntimeError):
     """A flight-dynamics failure (NaN, ground strike, stall, trim failure).

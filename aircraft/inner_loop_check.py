@@ -19,6 +19,12 @@ from simbase.angles import wrap_pi
 from simbase.files import atomic_write_bytes
 from simbase.units import DEG_TO_RAD
 
+__all__ = [
+    "TRIM_SPEED_MPS", "TRIM_ALTITUDE_M", "DEFAULT_DURATION_S", "DEFAULT_FDM_RATE_HZ",
+    "DEFAULT_CONTROL_RATE_HZ", "CSV_COLUMNS", "COMMAND_TIMELINE", "command_sequence", "run_inner_loop",
+    "summarize", "write_outputs", "main",
+]
+
 TRIM_SPEED_MPS = 150.0  # the check run is trimmed at 150 m/s, 3000 m (Section 4)
 TRIM_ALTITUDE_M = 3000.0
 DEFAULT_DURATION_S = 120.0

@@ -59,6 +59,12 @@ from simbase.units import (
     SLUGFT2_TO_KGM2,
 )
 
+__all__ = [
+    "SUPPORTED_AIRCRAFT", "AERO_SCALE_AXES", "DEFAULT_ORIGIN_RAD", "ALPHA_STALL_RAD", "TRIM_MODE_FULL",
+    "TRIM_MODE_TURN", "METHODS", "state_from_raw", "state_from_raw_kernel", "checked_set", "parse_aero_scale",
+    "stock_trim", "FG_STATE_NAMES", "FG_INPUT_NAMES", "JSBSimFleet",
+]
+
 SUPPORTED_AIRCRAFT: tuple[str, ...] = ("A4",)
 AERO_SCALE_AXES: tuple[str, ...] = tuple(SCALE_PROPERTY)  # drag, side, lift, roll, pitch, yaw
 

@@ -35,6 +35,13 @@ from pathlib import Path
 
 from aircraft.params import SurfaceLimits, available_aircraft, load_aircraft
 
+__all__ = [
+    "BUILDER_VERSION", "MODEL_NAME", "AERO_AXES", "SCALE_PROPERTY", "INDUCED_DRAG_FUNCTION", "CMD_PROPERTY",
+    "POS_PROPERTY", "RIGHT_AILERON_POS_PROPERTY", "DISTURBANCE_MOMENTS", "AERO_RATE_PROPERTY",
+    "GUST_RATE_PROPERTY", "disturbance_property", "BuiltModel", "default_cache_dir", "surface_limits",
+    "transform_a4_xml", "build_perturbed_a4", "aero_function_axes", "built_model",
+]
+
 # Bump whenever the transformation below changes: it invalidates every cached copy.
 BUILDER_VERSION = "4"
 MODEL_NAME = "A4"

@@ -14,6 +14,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+__all__ = [
+    "DATA_DIR", "AIRCRAFT_DIR", "SurfaceLimits", "AeroDerivatives", "EngineParams", "Envelope",
+    "AircraftParams", "available_aircraft", "load_aircraft",
+]
+
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 AIRCRAFT_DIR = DATA_DIR / "aircraft"
 

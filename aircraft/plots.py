@@ -6,12 +6,14 @@ Uses matplotlib's non-interactive Agg backend (no display needed).
 from __future__ import annotations
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from simbase.units import RAD_TO_DEG
 
-from simbase.units import RAD_TO_DEG  # noqa: E402
+__all__ = ["close", "figure1_observation_error", "figure2_disturbances"]
+
+matplotlib.use("Agg")  # with pyplot imported, this switches it to Agg (pyplot loads no backend on import)
 
 
 def close(fig) -> None:

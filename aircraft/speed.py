@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["thrust_demand_n", "thrust_command_filter", "chi_update", "speed_observer_step"]
+
 
 def thrust_demand_n(zbar_V, V_ref_dot, g_xa, drag_n, d_hat, alpha, beta, mass_kg: float, k_V: float):
     """F_T0, the thrust the backstepping law asks for (N), (N,)."""

@@ -19,6 +19,14 @@ import numpy as np
 
 from simbase.layout import Layout
 
+__all__ = [
+    "STATE_LAYOUT", "CONTROL_LAYOUT", "STATE_NAMES", "STATE_UNITS", "CONTROL_NAMES", "CONTROL_UNITS",
+    "N_STATE", "N_CONTROL", "S", "C", "COL_V", "COL_ALPHA", "COL_BETA", "COL_P", "COL_Q", "COL_R", "COL_PHI",
+    "COL_THETA", "COL_PSI", "COL_X", "COL_Y", "COL_H", "COL_THROTTLE", "COL_ELEVATOR", "COL_AILERON",
+    "COL_RUDDER", "ATTITUDE", "RATES", "POSITION", "SURFACES", "AircraftState", "check_fleet_state",
+    "check_dt", "fleet_frame",
+]
+
 # The one declaration of each layout: (name, unit) in column order.
 _STATE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("V", "m/s"), ("alpha", "rad"), ("beta", "rad"), ("p", "rad/s"), ("q", "rad/s"), ("r", "rad/s"),

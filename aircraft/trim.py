@@ -31,6 +31,13 @@ from aircraft.state import C, S
 from simbase.files import atomic_write
 from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 
+__all__ = [
+    "FDM_KINDS", "DEFAULT_DT_S", "MAX_SWEEP_POINTS", "UsageError", "parse_speeds", "analyse",
+    "CROSS_VALIDATION_SPEEDS_MPS", "CROSS_VALIDATION_SCALES", "CROSS_VALIDATION_ALTITUDE_M",
+    "TARGET_ALPHA_RAD", "TARGET_ELEVATOR_RAD", "TARGET_THROTTLE", "TARGET_WN_REL", "compare_backends",
+    "format_table", "pole_map", "modes_vs_speed", "write_outputs", "main",
+]
+
 FDM_KINDS: tuple[str, ...] = ("analytic", "jsbsim")
 DEFAULT_DT_S = 1.0 / 120.0  # the FDM rate of both backends
 MAX_SWEEP_POINTS = 200  # guard against a typo such as 130:170:0.001

@@ -31,6 +31,11 @@ from simbase.files import atomic_write_text
 from simbase.geodesy import LocalFrame
 from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 
+__all__ = [
+    "REMOVAL_EVENTS", "MAX_RATE_HZ", "MODEL_NAME", "COLORS", "OBJECT_ID_BASE", "decimate_indices",
+    "acmi_text", "write_acmi",
+]
+
 REMOVAL_EVENTS = ("Destroyed", "LeftArea")  # the ACMI events that end an object here
 MAX_RATE_HZ = 10.0  # Tacview interpolates between frames; 10 Hz keeps files small
 MODEL_NAME = "A-4"  # Tacview's 3-D model name for the JSBSim A4 (Tacview "Name" property)

@@ -32,6 +32,11 @@ import numpy as np
 from aircraft import S
 from simbase.schema import FieldError, Section, param
 
+__all__ = [
+    "ApfParams", "edge_force", "potential", "force_magnitude", "MAX_PAIR_FORCE_MPS", "repulsive_force",
+    "repulsive_force_kernel", "ForceCommand", "commands_from_force", "blend_velocity",
+]
+
 _IX, _IY, _IH = int(S.x), int(S.y), int(S.h)
 _POS = slice(_IX, _IH + 1)
 

@@ -30,6 +30,12 @@ import numpy as np
 
 from simbase.units import G0_MPS2
 
+__all__ = [
+    "WORDS", "TURN_SIGN", "TWO_PI", "RADIUS_SPEED_MPS", "RADIUS_MARGIN", "wrap_angle", "turn_radius_m",
+    "planning_radius_m", "DubinsPath", "word_segments", "candidate_paths", "shortest_path", "plan_path",
+    "Crossing", "path_crossings", "Approach", "closest_approach", "paths_conflict",
+]
+
 WORDS: tuple[str, ...] = ("LSL", "LSR", "RSL", "RSR", "RLR", "LRL")
 TURN_SIGN = {"L": -1.0, "S": 0.0, "R": 1.0}  # dpsi/ds * R for each segment kind
 TWO_PI = 2.0 * math.pi

@@ -29,6 +29,13 @@ from aircraft import N_STATE, S
 from simbase.files import atomic_write_bytes
 from simbase.units import RAD_TO_DEG
 
+__all__ = [
+    "DPI", "HIGHLIGHT_PAIR", "weight_function", "figure_3d", "figure_plan", "figure_profile",
+    "MAX_LEGEND_ENTRIES", "MAX_PLOTTED_PAIRS", "select_pairs", "figure_topology", "STATE_PANELS",
+    "figure_states", "figure_g1", "figure_weight_function", "save_figure", "FIGURE_FILES", "figure_builders",
+    "build_figures", "make_figures",
+]
+
 DPI = 110
 HIGHLIGHT_PAIR = (2, 3)  # Section 4: the close encounter of aircraft 2 and 3
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",

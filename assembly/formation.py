@@ -12,6 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "PAPER_LOOSE_OFFSETS_M", "PAPER_TIGHT_OFFSETS_M", "PAPER_REFERENCE_POINT_M",
+    "PAPER_FORMATION_HEADING_RAD", "check_offsets", "offsets_to_world", "assembly_points",
+]
+
 # The paper's formations (Section 4; signs lost in the text: choice, a V behind the leader
 # with point 2 on the left (west for a north-heading formation) and point 3 on the right,
 # so the Dubins paths of aircraft 2 (starting east of 3) and 3 cross: the paper's encounter).

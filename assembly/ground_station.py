@@ -44,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["GROUND_STATION", "EVENT_NAMES", "Event", "GroundStation"]
+
 # Float tolerance when comparing the clock with a retransmission or assignment deadline,
 # so that 10 steps of 0.1 s count as 1.0 s.
 _TIME_EPS_S = 1e-9

@@ -23,6 +23,8 @@ import numpy as np
 from aircraft import N_STATE, S, bank_reference
 from simbase.units import DEG_TO_RAD, G0_MPS2
 
+__all__ = ["KinematicParams", "initial_state", "step"]
+
 
 @dataclass(frozen=True)
 class KinematicParams:

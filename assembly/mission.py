@@ -55,6 +55,8 @@ from assembly.scenario import MAX_DURATION_S, Scenario
 from assembly.stretch import stretch_paths
 from simbase.angles import wrap_pi
 
+__all__ = ["MissionOptions", "check_compatible", "Mission", "graph_lambda2"]
+
 
 @dataclass(frozen=True)
 class MissionOptions:

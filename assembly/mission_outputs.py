@@ -10,7 +10,7 @@ import signal
 import threading
 from pathlib import Path
 
-from simbase.files import atomic_write_text  # noqa: F401  (the atomic writes every writer uses)
+from simbase.files import atomic_write_text
 
 __all__ = ["DeferredInterrupt", "write_outputs"]
 

@@ -35,6 +35,11 @@ from assembly.scalar_math import wrap as _wrap
 from simbase.schema import Section, param
 from simbase.units import DEG_TO_RAD, G0_MPS2
 
+__all__ = [
+    "PathFollowerGains", "FleetTracks", "build_tracks", "FollowCommand", "follow", "follow_kernel",
+    "remaining_length_m", "arrival_time_s", "speed_for_arrival",
+]
+
 _FAR_M = 1.0e6  # length of the straight continuation appended after each path
 
 

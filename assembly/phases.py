@@ -28,6 +28,8 @@ import numpy as np
 from aircraft import S
 from assembly import consensus
 
+__all__ = ["Phase", "Event", "PhaseMachine", "phase_scan", "phase_scan_kernel"]
+
 
 class Phase(IntEnum):
     STANDBY = 0

@@ -30,6 +30,8 @@ from assembly.formation import assembly_points
 from simbase.files import atomic_write_bytes
 from simbase.units import RAD_TO_DEG
 
+__all__ = ["ARRIVAL_SPEED_MPS", "CSV_STEP_M", "APPROACH_DT_S", "plan", "write_outputs", "main"]
+
 ARRIVAL_SPEED_MPS = 150.0  # the Table 1 speed, for predicted arrival times
 CSV_STEP_M = 100.0  # sampling of the path CSV
 APPROACH_DT_S = 0.25  # time step of the closest-approach search

@@ -40,6 +40,12 @@ import numpy as np
 from aircraft import CONTROL_NAMES, N_CONTROL, N_STATE, S
 from simbase.files import atomic_write_text
 
+__all__ = [
+    "FLOAT_FORMAT", "CMD_NAMES", "N_CMD", "AIR_NAMES", "N_AIR", "TRAJECTORY_COLUMNS", "TOPOLOGY_COLUMNS",
+    "EVENT_COLUMNS", "GrowingArray", "Recorder", "record_pairs", "record_pairs_kernel", "summary_text",
+    "write_summary", "min_separation", "pair_min_separation", "collisions",
+]
+
 # Choice: one fixed float format for every CSV column and for summary.json.
 FLOAT_FORMAT = "%.10g"
 CMD_NAMES: tuple[str, ...] = ("V_cmd", "phi_cmd", "theta_cmd", "psi_cmd")

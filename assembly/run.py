@@ -19,6 +19,11 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+__all__ = [
+    "MAX_DURATION_S", "UsageError", "build_parser", "default_out_dir", "ProgressBar", "summary_screen",
+    "check_out_dir", "parse_overrides", "check_args", "main",
+]
+
 # Nothing heavy is imported at module level: the scenario, numpy and the FDMs are imported
 # inside main(), so Ctrl-C during start-up is caught there too (no traceback).
 MAX_DURATION_S = 86400.0  # = assembly.scenario.MAX_DURATION_S (checked equal in the tests)

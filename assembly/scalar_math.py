@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+__all__ = ["clip", "wrap"]
+
 
 @numba.njit(cache=True, inline="always")
 def clip(x, lo, hi):

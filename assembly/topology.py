@@ -28,6 +28,11 @@ import numpy as np
 from aircraft import S
 from simbase.schema import FieldError, Section, param
 
+__all__ = [
+    "S_POS", "G1_GENERATORS", "TopologyParams", "Topology", "link_weight", "pairwise_distances",
+    "perfect_beliefs", "belief_distances", "adjacency", "adjacency_kernel", "link_state", "link_state_kernel",
+]
+
 _IX, _IY, _IH = int(S.x), int(S.y), int(S.h)
 S_POS = slice(_IX, _IH + 1)
 

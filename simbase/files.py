@@ -11,6 +11,8 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable
 
+__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text"]
+
 
 def _umask() -> int:
     mask = os.umask(0)

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ["WGS84_A_M", "WGS84_F", "WGS84_E2", "meridian_radius_m", "normal_radius_m", "LocalFrame"]
+
 WGS84_A_M = 6378137.0  # semi-major axis
 WGS84_F = 1.0 / 298.257223563  # flattening
 WGS84_E2 = WGS84_F * (2.0 - WGS84_F)  # first eccentricity squared

@@ -7,6 +7,11 @@ from __future__ import annotations
 
 import math
 
+__all__ = [
+    "FT_TO_M", "M_TO_FT", "LBF_TO_N", "N_TO_LBF", "LB_TO_KG", "SLUG_TO_KG", "SLUGFT2_TO_KGM2", "FT2_TO_M2",
+    "LBFFT_TO_NM", "PSF_TO_PA", "SLUGFT3_TO_KGM3", "DEG_TO_RAD", "RAD_TO_DEG", "G0_MPS2",
+]
+
 FT_TO_M = 0.3048
 M_TO_FT = 1.0 / FT_TO_M
 LBF_TO_N = 4.4482216152605
