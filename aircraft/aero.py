@@ -76,15 +76,16 @@ def coefficients(X: np.ndarray, surfaces_rad: np.ndarray, params: AircraftParams
                  alpha_dot: np.ndarray | None = None) -> np.ndarray:
     """Aerodynamic coefficients [CD, CY, CL, Cl, Cm, Cn] (N, 6), scaled per axis.
 
+    Force coefficients are wind-axis, moment coefficients body-axis about the aero
+    reference point.
+
     Parameters
     ----------
     X : (N, 12) fleet state (SI, rad)
     surfaces_rad : (N, 3) [elevator, aileron, rudder], rad
+    params : AircraftParams, the aircraft's data
     scale : k (one for all axes or a dict by ``AERO_AXES`` name)
     alpha_dot : (N,) rad/s for the Cmα̇ term, or None for α̇ = 0
-
-    Force coefficients are wind-axis, moment coefficients body-axis about the aero
-    reference point.
     """
     ad = params.aero
     k = aero_scale_vector(scale)

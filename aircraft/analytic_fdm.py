@@ -60,11 +60,16 @@ def fleet_step(X, thrust_n, surfaces_rad, controls, w1_rps, moment_dist_nm, wind
 
     Parameters
     ----------
-    X (N, 12), thrust_n (N,) N, surfaces_rad (N, 3) rad : updated in place
+    X, thrust_n, surfaces_rad : arrays, updated in place
+        X (N, 12), thrust_n (N,) N, surfaces_rad (N, 3) rad.
     controls : (N, 4) [throttle, δe, δa, δr] commands (held)
-    w1_rps, moment_dist_nm : (N, 3) disturbances (held); wind_mps (N, 3) the wind (north,
-        east, up) at the start; wind_accel_mps2, gust_rates_rps (N, 3) (held)
-    n_steps : int; dt_s : s; rate_step_rad : rad per step; spool_gain : in (0, 1]
+    w1_rps, moment_dist_nm : (N, 3) disturbances (held)
+    wind_mps : (N, 3) the wind (north, east, up) at the start
+    wind_accel_mps2, gust_rates_rps : (N, 3) (held)
+    n_steps : int
+    dt_s : float, s
+    rate_step_rad : float, rad per step
+    spool_gain : float in (0, 1]
     params, scale : the plant (AircraftParams and its aero scale k)
     X_new : (N, 12) scratch: the failing state after a failure
     pqr_dot : (N, 3) rad/s², written with the end-of-step [ṗ, q̇, ṙ] unless a step failed
@@ -166,6 +171,7 @@ class AnalyticFleet:
     dt_s : float, integration step (s)
     aero_scale : C_act = k C_nom (one k or a dict by axis), the paper's 1.5 by default
     params : AircraftParams or None (then ``load_aircraft(aircraft)``)
+    aircraft : str, the data file loaded when ``params`` is None (``data/aircraft/<name>.toml``)
     integrator : "rk4" (fixed step)
     method : {"numba", "numpy"}
         Step with :func:`~aircraft.analytic_fdm_kernel.fleet_step_kernel` (default) or its
@@ -393,9 +399,11 @@ class AnalyticFleet:
 
         Parameters
         ----------
-        inner_loop : InnerLoop (reset, N aircraft); injector : DisturbanceInjector (N aircraft)
-        cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd] (not checked: the caller's guidance
-            produces it); n_control, fdm_per_control : int >= 1
+        inner_loop : InnerLoop (reset, N aircraft)
+        injector : DisturbanceInjector (N aircraft)
+        cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd]
+            Not checked: the caller's guidance produces it.
+        n_control, fdm_per_control : int >= 1
 
         Returns
         -------

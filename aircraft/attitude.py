@@ -52,6 +52,10 @@ def bank_reference(phi_cmd_rad, psi_cmd_rad, psi_rad, k_psi_phi: float = K_PSI_P
     ----------
     phi_cmd_rad, psi_cmd_rad, psi_rad : ndarray (N,)
         psi_cmd = NaN means "no heading hold": phi_ref = phi_cmd.
+    k_psi_phi : float
+        Heading-hold gain, rad of bank per rad of heading error (Table 2).
+    bank_limit_rad : float
+        Bank authority of the heading hold (rad).
 
     Returns
     -------

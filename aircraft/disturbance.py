@@ -155,6 +155,8 @@ def equivalent_moment_nm(w1_rps: np.ndarray, phi_rad: np.ndarray, theta_rad: np.
     w1_rps : ndarray (N, 3)
     phi_rad, theta_rad : ndarray (N,)
     inertia_kgm2 : ndarray (3, 3)
+    k_w1_per_s : float
+        The gain k_w1 (1/s) of the equivalent moment.
 
     Returns
     -------

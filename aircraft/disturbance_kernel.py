@@ -69,6 +69,8 @@ def inject_kernel(t, c, J, X, X_meas_out, moment_out):
 class DisturbanceInjector:
     """Section-4 rate-sensor and w1-moment injection for a fleet of ``n`` aircraft.
 
+    The equivalent moment is scaled by ``config.w1_moment_gain_per_s``.
+
     Parameters
     ----------
     config : aircraft.disturbance.DisturbanceConfig
@@ -76,8 +78,6 @@ class DisturbanceInjector:
     n : int
     method : {"numba", "numpy"}
         :func:`inject_kernel` (default) or its reference :func:`aircraft.disturbance.inject`.
-
-    The equivalent moment is scaled by ``config.w1_moment_gain_per_s``.
     """
 
     def __init__(self, config, inertia_kgm2, n: int, method: str = "numba"):

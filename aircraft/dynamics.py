@@ -146,7 +146,10 @@ def derivatives(t: float, X: np.ndarray, thrust_n: np.ndarray, surfaces_rad: np.
     ----------
     t : float
         Time (s); the model is autonomous, kept for integrator signatures.
-    X : (N, 12) state; thrust_n : (N,) N along body x; surfaces_rad : (N, 3) [δe, δa, δr]
+    X : (N, 12) state
+    thrust_n : (N,) N along body x
+    surfaces_rad : (N, 3) [δe, δa, δr]
+    params : AircraftParams, the aircraft's data
     scale : aerodynamic scale k (C_act = k C_nom), one value or a dict by axis
     w1_rps : (N, 3) or None, added to [φ̇, θ̇, ψ̇] (the paper's w1)
     moment_dist_nm : (N, 3) or None, added to the body moments [L̄, M, N]

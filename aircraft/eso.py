@@ -271,6 +271,9 @@ class ExtendedStateObserver:
             Nominal control effectiveness (rad/s^2 per rad).
         u : ndarray (N, 3)
             Surfaces [elevator, aileron, rudder] applied over this step (rad).
+        check : bool
+            Check dt_s and the shapes and values of the arrays; False skips the checks
+            for a caller that has made them.
         """
         n = self.n
         if check:

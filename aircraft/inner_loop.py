@@ -229,14 +229,18 @@ def control_law(p, n_sub, step_observers, use_eso, use_speed_obs, X, cmd, f, G, 
 
     Parameters
     ----------
-    p : (N_PARAMS,) packed gains (:data:`PARAMS`); n_sub : ESO Euler sub-steps
+    p : (N_PARAMS,) packed gains (:data:`PARAMS`)
+    n_sub : int, ESO Euler sub-steps
     step_observers : bool, advance the observers over the last interval (False on the first step)
     use_eso, use_speed_obs : bool, feed the ESO's / speed observer's estimates back
-    X : (N, 12) measured state; cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd (NaN = bank only)]
+    X : (N, 12) measured state
+    cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd (NaN = bank only)]
     f, G, drag, gxa, tmin, tmax : the nominal model terms (:func:`aircraft.dynamics.model_terms`)
-    z (4, N, 3), attf (N, 2, 2), x2d_f (N, 3), u_prev (N, 3), vref (N, 2), F_T (N,), chi (N,),
-    vobs (N, 2) : the controller's state, updated in place (``u_prev`` becomes the surfaces sent)
-    out_x1d, out_x2d (N, 3), out_F_T0 (N,), flags (N, N_FLAGS) bool : written
+    z, attf, x2d_f, u_prev, vref, F_T, chi, vobs : arrays
+        The controller's state, updated in place: z (4, N, 3), attf (N, 2, 2), x2d_f (N, 3),
+        u_prev (N, 3) (becomes the surfaces sent), vref (N, 2), F_T (N,), chi (N,), vobs (N, 2).
+    out_x1d, out_x2d, out_F_T0, flags : arrays
+        Written: out_x1d, out_x2d (N, 3), out_F_T0 (N,), flags (N, N_FLAGS) bool.
     """
     dt = p[P_DT]
     m = p[P_MASS]
@@ -661,6 +665,9 @@ class InnerLoop:
             Measured state (rate-sensor disturbance on p, q, r; attitude exact).
         cmd : ndarray (N, 4)
             [V_cmd (m/s), phi_cmd, theta_cmd, psi_cmd (rad)]; psi_cmd NaN = bank only.
+        check : bool
+            Check the call (after :meth:`reset`, finite time, shapes and finite commands);
+            False skips the checks for a caller that has made them.
         terms : tuple, optional
             Precomputed :meth:`model_terms` (f, G, D, g_xa, T_min, T_max): then
             :func:`control_law` (or its kernel) and the throttle map run on them. Without

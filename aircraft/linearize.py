@@ -93,7 +93,7 @@ def jacobians(fdm, X0: np.ndarray, U0: np.ndarray,
     ----------
     fdm : LinearizableFDM
         Any backend with ``derivative_at(X (N, 12), U (N, 4)) -> (N, 12)``.
-    X0 : (N, 12) array, U0 : (N, 4) array
+    X0, U0 : (N, 12) and (N, 4) arrays
         Operating point (usually the trim from ``fdm.reset``), SI and radians.
     state_step, input_step : sequences of 12 and 4 floats
         Central-difference half steps.

@@ -38,6 +38,8 @@ def thrust_command_filter(F_T_prev, F_T0, T_min, T_max, rate_n_per_s: float, lag
         Thrust-rate limit.
     lag_alpha : float
         exp(-dt / tau) of the filter's lag.
+    dt_s : float
+        The step (s): the rate limit allows rate_n_per_s dt_s per step.
 
     Returns
     -------

@@ -105,6 +105,7 @@ def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
     altitude_m : float, altitude above sea level (m)
     scale : float, aerodynamic scale k (C_act = k C_nom), > 0
     bank_rad : float, bank angle (rad); nonzero → steady coordinated turn
+    dt_s : float, the FDM step (s)
     fg_check : bool, add the ``jsbsim.FGLinearization`` cross-check (JSBSim only)
 
     Returns

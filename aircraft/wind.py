@@ -375,6 +375,7 @@ def turbulence_scales(height_m, severity: str, min_height_m: float = 10.0 * FT_T
     ----------
     height_m : float or (N,) array, m (clipped below at ``min_height_m``)
     severity : "none" | "light" | "moderate" | "severe"
+    min_height_m : float, m, the lowest height the scales are taken at
     """
     _check_choice("turbulence_scales", "severity", severity, SEVERITIES)
     h = np.maximum(np.asarray(height_m, dtype=float), min_height_m) * M_TO_FT
@@ -428,6 +429,9 @@ def dryden_psd(component: str, omega_rps, airspeed_mps: float, sigma_mps: float,
         "q" (σ, L are σ_w, L_w), "r" (σ, L are σ_v, L_v)
     omega_rps : (K,) circular frequencies, rad/s
     airspeed_mps : V
+    sigma_mps, L_m : σ (m/s) and L (m) of the component (see ``component``)
+    wingspan_m : b (m), for the rotational components
+    sigma_w_mps, L_w_m : not used (σ_w, L_w are passed as ``sigma_mps``, ``L_m`` for p and q)
     """
     w = np.asarray(omega_rps, dtype=float)
     V, s, L, b = float(airspeed_mps), float(sigma_mps), float(L_m), float(wingspan_m)
@@ -750,8 +754,12 @@ def independent_turbulence(ts, z, scales, V, psi, dt, b, now, nxt, rates) -> Non
     ----------
     ts : (N, 8) state [u, v1, v2, w1, w2, p, q_f, r_f] (unit-variance filters, span filters),
         advanced in place by Δξ = V dt
-    z : (N, 6) standard normals; scales : (N, 6) [σ_u, σ_v, σ_w, L_u, L_v, L_w] (m/s, m)
-    V : (N,) airspeed m/s; psi : (N,) heading rad; dt : s; b : wing span m
+    z : (N, 6) standard normals
+    scales : (N, 6) [σ_u, σ_v, σ_w, L_u, L_v, L_w] (m/s, m)
+    V : (N,) airspeed m/s
+    psi : (N,) heading rad
+    dt : float, s
+    b : float, wing span m
     now, nxt : (N, 3) out, the turbulence (north, east, up) at this step and the next
     rates : (N, 3) out, [p_g, q_g, r_g] rad/s at this step
     """

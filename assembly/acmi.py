@@ -166,6 +166,10 @@ def write_acmi(path, t_s, X, origin_lat_deg: float, origin_lon_deg: float, names
         ISO 8601 UTC time of t = 0.
     max_rate_hz : float
         Frames are decimated to at most this rate (plus the last sample).
+    title : str
+        The flight's title (Tacview's ``Title`` property).
+    model_name : str
+        The aircraft model every object is shown as (Tacview's ``Name`` property).
     removals : {aircraft index (0-based): (t_s, "Destroyed" | "LeftArea")}, optional
         Aircraft that leave the flight at t_s (their states may be NaN from then on): the event
         and the removal line at the first frame at or after t_s, no position afterwards.

@@ -444,7 +444,7 @@ def allocate_paper(positions_m, yaw_rad, points_m, goal_heading_rad: float, radi
 
     Parameters
     ----------
-    positions_m : (N, 3), yaw_rad : (N,)
+    positions_m, yaw_rad : (N, 3) and (N,)
         Aircraft positions and headings when the assembly command is confirmed.
     points_m : (N, 3)
         Assembly points (:func:`assembly.formation.assembly_points`).

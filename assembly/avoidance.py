@@ -61,7 +61,8 @@ def closest_approach(X: np.ndarray, Xh: np.ndarray):
 
     Parameters
     ----------
-    X : (N, 12) own states; Xh : (N, N, 12) beliefs (row i: what i knows of every j)
+    X : (N, 12) own states
+    Xh : (N, N, 12) beliefs (row i: what i knows of every j)
 
     Returns
     -------
@@ -143,7 +144,9 @@ class TacticalAvoidance:
 
         Parameters
         ----------
-        t : float, s; X : (N, 12) own states; Xh : (N, N, 12) beliefs
+        t : float, s
+        X : (N, 12) own states
+        Xh : (N, N, 12) beliefs
         known : (N, N) bool, the aircraft each one knows of (heard, within R_c or through G1)
         """
         p = self.p

@@ -697,9 +697,22 @@ def step_numpy(k, t, X, U, live, sending, down, fp, ip, ge_bad, hist_X, hist_vel
 
     Parameters
     ----------
-    k : int, step; t : float, s; X : (N, 12); U : (N N, 4) this step's uniforms per link (row
-    i N + j for j -> i); live, sending : (N,) bool; down : (N, N) bool, link j -> i down;
-    fp, ip : the float and int parameters (see ``_COUNTERS``' comment); the rest the network state.
+    k : int, step
+    t : float, s
+    X : (N, 12) the states sent
+    U : (N N, 4) this step's uniforms per link (row i N + j for j -> i)
+    live, sending : (N,) bool
+    down : (N, N) bool, link j -> i down
+    fp, ip : the float and int parameters (see ``_COUNTERS``' comment)
+    ge_bad : (N, N) bool, the Gilbert-Elliott state of each link (bad)
+    hist_X, hist_vel, hist_t : (H, N, 12), (H, N, 3), (H,)
+        What each aircraft sent at the last H steps, its velocity (dead reckoning), the times.
+    due_step, due_count : (H, N, N) int64
+        Inbox per arrival step: the newest send step and the number of messages.
+    held_step, held_t : (N, N)
+        Send step (-1: none) and send time of each belief.
+    recv_X, recv_vel : (N, N, 12), (N, N, 3), the beliefs' states and velocities
+    heard_prev, ever_heard : (N, N) bool, links heard at the last step and ever
 
     Returns
     -------
@@ -1021,6 +1034,8 @@ def belief_weighted_sum(A: np.ndarray, z_hat: np.ndarray, heard: np.ndarray | No
     z_hat : (N, N) or (N, N, k), ``z_hat[i, j]`` i's belief of j's value
     heard : (N, N) bool, optional: links not heard count with weight 0 (their NaN too)
 
+    Notes
+    -----
     When ``z_hat`` is a row broadcast (``z_hat[i, j] = z[j]`` as the same memory, what the
     perfect network returns) and every link is heard, this is ``A @ z`` itself, the
     arithmetic of :func:`assembly.consensus.laplacian_apply`.

@@ -157,6 +157,8 @@ def coordinated_arrival_speed(remaining_m: np.ndarray, en_route: np.ndarray, V_m
     ----------
     remaining_m : (N,) remaining path length L_i, m
     en_route : (N,) bool
+    V_min, V_max : float, the speed envelope, m/s
+    planning_speed_mps : float, optional, V_plan (default (V_min + V_max)/2)
     method : {"numba", "numpy"}
 
     Returns

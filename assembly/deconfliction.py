@@ -46,8 +46,10 @@ def layered_altitude(s_m: np.ndarray, length_m: float, h_start_m: float, h_goal_
 
     Parameters
     ----------
-    s_m : (M,) arc lengths, m; length_m : the path's length, m
-    h_start_m, h_goal_m, h_layer_m : altitudes, m; climb_angle_rad : the flight-path bound, rad
+    s_m : (M,) arc lengths, m
+    length_m : float, the path's length, m
+    h_start_m, h_goal_m, h_layer_m : altitudes, m
+    climb_angle_rad : float, the flight-path bound, rad
 
     Returns
     -------

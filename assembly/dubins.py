@@ -171,8 +171,10 @@ class DubinsPath:
         ----------
         s_m : float or (M,) array
             Arc length from the start, m. Values are clipped to [0, length] unless
-            ``extrapolate`` is true, in which case s > length continues straight along the
-            final heading (the loose formation flies on) and s < 0 is clipped to 0.
+            ``extrapolate`` is true.
+        extrapolate : bool
+            s > length continues straight along the final heading (the loose formation
+            flies on); s < 0 is still clipped to 0.
 
         Returns
         -------

@@ -107,10 +107,14 @@ def figure_plan(t_s, X, dubins_paths: Sequence[np.ndarray] | None = None,
 
     Parameters
     ----------
+    t_s : (T,) s, the recorded times
+    X : (T, N, 12) the recorded states
     dubins_paths : sequence of (K_i, >=2) arrays, optional
         Planned paths, columns (x north, y east[, h]) in m, drawn dashed.
     assembly_points_m : (N, >=2) array, optional
         Assembly points (x, y[, h]) in m, drawn as crosses and numbered.
+    losses : sequence of (aircraft 1-based, fault time s, kind), optional
+        Lost aircraft: a black cross and the name at the last recorded position.
     """
     t, X = _check_X(t_s, X)
     fig = Figure(figsize=(7, 7), dpi=DPI)
@@ -194,6 +198,8 @@ def figure_topology(t_s, pairs, distance, weight, comm_radius_m: float, z_min_m:
         R_c and the potential field's z_min, drawn as horizontal lines.
     highlight : (int, int)
         1-based pair drawn thick and black (aircraft 2 and 3 in the paper).
+    losses : sequence of (aircraft 1-based, fault time s, kind), optional
+        Lost aircraft: a dashed vertical line at each fault time (module docstring).
     """
     t = np.asarray(t_s, dtype=float)
     d = np.asarray(distance, dtype=float)
@@ -248,8 +254,12 @@ def figure_states(t_s, X, phase_times_s: Mapping[str, float] | None = None, loss
 
     Parameters
     ----------
+    t_s : (T,) s, the recorded times
+    X : (T, N, 12) the recorded states
     phase_times_s : mapping name -> time (s), optional
         Fleet phase start times (e.g. accompanying, tight, complete); NaN/None skipped.
+    losses : sequence of (aircraft 1-based, fault time s, kind), optional
+        Lost aircraft: a dashed vertical line at each fault time (module docstring).
     """
     t, X = _check_X(t_s, X)
     fig = Figure(figsize=(9, 10), dpi=DPI)
@@ -363,13 +373,17 @@ def make_figures(out_dir, t_s, X, pairs, distance, weight, *, g1_edges, comm_rad
 
     Parameters
     ----------
-    t_s : (T,), X : (T, N, 12)
+    out_dir : path-like
+        The folder the PNG files are written to.
+    t_s, X : (T,) and (T, N, 12)
         The recorded times and states (``Recorder.t_s``, ``.X``).
     pairs, distance, weight : list of (i, j) 1-based, (T, P), (T, P)
         The pairs of Figure 5d (:func:`select_pairs`) and their series (``Recorder.pair_series``).
     g1_edges : sequence of (from, to), 1-based
     comm_radius_m, c0, h : float
-        Topology parameters (Section 3.1); z_min_m: the potential field's z_min.
+        Topology parameters (Section 3.1).
+    z_min_m : float
+        The potential field's z_min.
     phase_times_s : mapping name -> s, optional
         Fleet phase start times, drawn on the state figure.
     dubins_paths, assembly_points_m : optional

@@ -170,12 +170,16 @@ def phase_laws(ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fp
 
     Parameters
     ----------
-    ph : (N,) int phases; have_paths : bool, paths allocated
+    ph : (N,) int phases
+    have_paths : bool, paths allocated
     V_sb, psi_sb, h_sb : (N,) STANDBY speed (m/s), heading (rad), altitude (m)
-    X : (N, 12) fleet state; climb : flight-path bound (rad); tau : altitude-hold time constant (s)
+    X : (N, 12) fleet state
+    climb : float, flight-path bound (rad)
+    tau : float, altitude-hold time constant (s)
     bank, head, fpa : (N,) follower bank (rad), vector-field heading (rad), flight path (rad)
     V_arr, V_acc : (N,) point-assembly and accompanying speed laws (m/s)
-    tc : (N, 4) tight commands (only read in TIGHT and COMPLETE); th0 : (N,) trim pitch (rad)
+    tc : (N, 4) tight commands (only read in TIGHT and COMPLETE)
+    th0 : (N,) trim pitch (rad)
     F : (N, 3) repulsion (m/s)
     wings_level : bool, HOLDING/ACCOMPANYING fly wings level (bank only) instead of the route heading
     standby_field : bool, the field acts in STANDBY too
@@ -261,9 +265,13 @@ def finish_commands(V_b, psi_b, gam_b, Fm, law, th0, V_lo, V_hi, max_fp, V0, ste
     Parameters
     ----------
     V_b, psi_b, gam_b : (N,) blended speed (m/s), heading and flight path (rad)
-    Fm : (N, 3) the repulsion that acted; law : (5, N) from :func:`phase_laws`
-    th0 : (N,) trim pitch (rad); V_lo, V_hi : speed bounds (m/s); max_fp : flight-path bound (rad)
-    V0 : (N,) previous speed command (m/s) or None (no slew); step : largest change (m/s)
+    Fm : (N, 3) the repulsion that acted
+    law : (5, N) from :func:`phase_laws`
+    th0 : (N,) trim pitch (rad)
+    V_lo, V_hi : float, speed bounds (m/s)
+    max_fp : float, flight-path bound (rad)
+    V0 : (N,) previous speed command (m/s) or None (no slew)
+    step : float, largest change (m/s)
     method : {"numba", "numpy"}
     """
     slew = V0 is not None
@@ -383,6 +391,7 @@ class FleetGuidance:
 
         Parameters
         ----------
+        t : float, s, the time of the start (of the events)
         paths : N ``DubinsPath`` (aircraft order), each ending at its assembly point
         assignment : (N,) int, 0-based point of each aircraft (``AllocationResult.assignment``);
             None = identity. Offsets are per point, so aircraft i flies offset[assignment[i]].

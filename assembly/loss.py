@@ -154,7 +154,8 @@ class LossResponse:
 
         Parameters
         ----------
-        t : float, s; X : (N, 12) the true states
+        t : float, s
+        X : (N, 12) the true states
 
         Returns
         -------
@@ -263,7 +264,8 @@ class LossResponse:
 
         Parameters
         ----------
-        t : float, s; X : (N, 12) the navigation states (the mission's)
+        t : float, s
+        X : (N, 12) the navigation states (the mission's)
         Xh, heard : the network's beliefs (N, N, 12) and heard links (N, N) or None
         theta_trim_rad : (N,) trim pitch
 

@@ -173,7 +173,9 @@ def follow(tracks: FleetTracks, positions_m: np.ndarray, heading_rad: np.ndarray
     Parameters
     ----------
     tracks : FleetTracks, from :func:`build_tracks`
-    positions_m : (N, 3) x, y, h (m); heading_rad : (N,) psi; speed_mps : (N,) V (> 0)
+    positions_m : (N, 3) x, y, h (m)
+    heading_rad : (N,) psi
+    speed_mps : (N,) V (> 0)
     gains : PathFollowerGains
     s_prev_m : (N,) array, optional
         Arc lengths returned by the previous call. The nearest point is then searched from

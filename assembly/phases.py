@@ -148,6 +148,7 @@ class PhaseMachine:
 
         Parameters
         ----------
+        t : float, s, the time of the start (of the events)
         assignment : (N,) int, 0-based point of each aircraft (None = identity). The
             formation offsets are listed per POINT; aircraft i's offset is that of its point.
         """
@@ -310,9 +311,13 @@ def phase_scan(ph, d, L, arrival, V, radius, tol, method: str = "numba"):
 
     Parameters
     ----------
-    ph : (N,) int phases; d : (N,) distance to the point (m); L : (N,) remaining path (m)
-    arrival : (N,) arrival times (NaN: not arrived); V : (N,) airspeeds (m/s)
-    radius : arrival radius (m); tol : path-end tolerance (m)
+    ph : (N,) int phases
+    d : (N,) distance to the point (m)
+    L : (N,) remaining path (m)
+    arrival : (N,) arrival times (NaN: not arrived)
+    V : (N,) airspeeds (m/s)
+    radius : float, arrival radius (m)
+    tol : float, path-end tolerance (m)
     method : {"numba", "numpy"}
 
     Returns

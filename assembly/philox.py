@@ -80,6 +80,7 @@ def philox4x64(counter: np.ndarray, key: np.ndarray, rounds: int = ROUNDS) -> np
     ----------
     counter : (..., 4) uint64
     key : (..., 2) uint64 (broadcast against ``counter``)
+    rounds : int, the number of rounds R
 
     Returns
     -------

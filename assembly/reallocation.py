@@ -103,9 +103,9 @@ def reallocate_en_route(
     Parameters
     ----------
     aircraft : (E,) int, 0-based aircraft numbers (messages and the fixed aircraft)
-    positions_m : (E, 3) m; yaw_rad : (E,) rad, where they are now
-    points_m : (E, 3) m, the points they hold; point_ids : (E,) int, 0-based point numbers
-        (aircraft k holds point_ids[k] now)
+    positions_m, yaw_rad : (E, 3) m and (E,) rad, where they are now
+    points_m : (E, 3) m, the points they hold
+    point_ids : (E,) int, 0-based point numbers (aircraft k holds point_ids[k] now)
     remaining_m : (E,) m, what is left of the paths they fly
     goal_heading_rad, radius_m, max_climb_angle_rad : the Dubins planning (Section 3.3)
     params : AllocationParams (method, objective, fixed of the whole fleet, crossing rule)

@@ -133,6 +133,10 @@ class GrowingArray:
 class Recorder:
     """Per-guidance-step record of the mission, with every pair's separation checked online.
 
+    Memory is O(T N) for the states and O(links) for the topology log; the separation of
+    EVERY pair at EVERY recorded step is reduced online to per-pair minima and collision
+    intervals (:meth:`min_separation`, :meth:`collisions`).
+
     Parameters
     ----------
     n : int
@@ -148,10 +152,6 @@ class Recorder:
     method : {"numba", "numpy"}
         The per-step pair bookkeeping: :func:`record_pairs_kernel` or its numpy
         reference :func:`record_pairs`.
-
-    Memory is O(T N) for the states and O(links) for the topology log; the separation of
-    EVERY pair at EVERY recorded step is reduced online to per-pair minima and collision
-    intervals (:meth:`min_separation`, :meth:`collisions`).
     """
 
     def __init__(self, n: int, z_min_m: float = 0.0, comm_radius_m: float = math.inf,
@@ -483,17 +483,21 @@ def record_pairs(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_min_k, 
         The true fleet state: distances d_ij are taken between its positions (never between
         what aircraft believe), so every safety figure is the real separation.
     w : (N, N) float
-        Weights of this step; g : (N, N) bool, G1 membership.
+        Weights of this step.
+    g : (N, N) bool
+        G1 membership.
     k : int
         Index of the step.
     z_min, comm_radius : float
-        Collision radius and R_c (m); ``log_all`` logs every ordered pair, else the pairs in
-        G1 or within R_c.
+        Collision radius and R_c (m).
+    log_all : bool
+        Log every ordered pair, else the pairs in G1 or within R_c.
     pair_min, pair_min_k, close_first_k, close_steps : (P,) arrays over the pairs i < j
         (row-major), updated in place: smallest distance and its step, first step closer
         than z_min (-1: never) and the number of such steps.
     w_max : (N, N), updated in place: the largest weight of each ordered pair.
     log_k, log_ij, log_dw, log_g1 : buffers of the topology log, written from row ``pos``.
+    pos : int, the number of rows already in the log
 
     Returns
     -------

@@ -124,7 +124,8 @@ def formation_offsets(shape: str, n: int, spacing_m: float, vertical_step_m: flo
     vertical_rule : "wingmen" (every slot but the leader at +step) or "per_row" (rank x step)
     v_half_angle_rad : float, angle of each V arm from the rearward axis; "v": [pi/6, pi/2],
         "diamond": [pi/6, pi/3]
-    echelon_side : "right" or "left"; echelon_angle_rad : float in [0, pi/2], from the rearward axis
+    echelon_side : "right" or "left"
+    echelon_angle_rad : float in [0, pi/2], from the rearward axis
     grid_columns : int >= 1, optional, slots per grid row (default ceil(sqrt(N)))
 
     Returns

@@ -230,7 +230,8 @@ def link_state(A2: np.ndarray, threshold: float, F: np.ndarray, method: str = "n
 
     Parameters
     ----------
-    A2 : (N, N) G2 weights; threshold : float, a link is made above it (either direction)
+    A2 : (N, N) G2 weights
+    threshold : float, a link is made above it (either direction)
     F : (N, 3) repulsion, m/s
     method : {"numba", "numpy"}
 

@@ -107,7 +107,9 @@ def param(default: Any = dataclasses.MISSING, doc: str = "", *, unit: str = "", 
     kind : {"float", "int", "bool", "str", "vector", "array", "custom"}, optional
         Inferred from the default when omitted (a tuple of floats is a "vector").
     lo, hi : float, optional
-        Range bounds in internal units; ``lo_open``/``hi_open`` make them strict.
+        Range bounds in internal units.
+    lo_open, hi_open : bool
+        Make the bounds strict.
     choices : tuple of str, optional
         Allowed strings (kind "str").
     length : int, optional

@@ -158,12 +158,20 @@ def campaign_statistics(
 
     Parameters
     ----------
+    spec : CampaignSpec
+        The campaign (its name, files, settings and variants).
     rows : list of dict
         ``runs.csv`` rows (text or values), in run order.
     flown_now : int
         Runs finished by this session (throughput).
     elapsed_s : float
         Wall time of this session from the first submission, s.
+    interrupted : bool
+        The session was interrupted (the campaign is then not complete).
+    total_runs : int
+        Runs the campaign has in all.
+    workers : int
+        Worker processes of this session.
     """
     variants = [v.name for v in spec.variants]
     out = {
