@@ -15,6 +15,11 @@ from aircraft.atmosphere import isa
 from aircraft.params import AircraftParams
 from aircraft.state import S
 
+__all__ = [
+    "AERO_AXES", "aero_scale_vector", "wind_axes_in_body", "flight_condition", "alpha_tables", "coefficients",
+    "transfer_drag_coefficient", "forces_moments",
+]
+
 AERO_AXES: tuple[str, ...] = ("drag", "side", "lift", "roll", "pitch", "yaw")
 
 
@@ -71,15 +76,16 @@ def coefficients(X: np.ndarray, surfaces_rad: np.ndarray, params: AircraftParams
                  alpha_dot: np.ndarray | None = None) -> np.ndarray:
     """Aerodynamic coefficients [CD, CY, CL, Cl, Cm, Cn] (N, 6), scaled per axis.
 
+    Force coefficients are wind-axis, moment coefficients body-axis about the aero
+    reference point.
+
     Parameters
     ----------
     X : (N, 12) fleet state (SI, rad)
     surfaces_rad : (N, 3) [elevator, aileron, rudder], rad
+    params : AircraftParams, the aircraft's data
     scale : k (one for all axes or a dict by ``AERO_AXES`` name)
     alpha_dot : (N,) rad/s for the Cmα̇ term, or None for α̇ = 0
-
-    Force coefficients are wind-axis, moment coefficients body-axis about the aero
-    reference point.
     """
     ad = params.aero
     k = aero_scale_vector(scale)

@@ -29,9 +29,15 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from aircraft.dynamics import euler_rate_matrix  # noqa: F401  (the one g(x1), re-exported here)
+from aircraft.dynamics import euler_rate_matrix  # the one g(x1), re-exported here (in __all__)
 from simbase.angles import wrap_pi
 from simbase.units import DEG_TO_RAD, G0_MPS2
+
+__all__ = [
+    "euler_rate_matrix", "K_PSI_PHI", "BANK_LIMIT_RAD", "K_BETA_PER_S", "bank_reference",
+    "coordinated_yaw_rate", "solve3", "virtual_rate_command", "surface_command", "limit_surfaces",
+    "second_order_filter_matrices", "first_order_alpha",
+]
 
 K_PSI_PHI = 3.0  # Table 2: phi_ref = K_psi_phi (psi_cmd - psi) (+ phi_cmd), rad/rad
 BANK_LIMIT_RAD = 35.0 * DEG_TO_RAD  # choice: bank authority of the heading-hold loop
@@ -46,6 +52,10 @@ def bank_reference(phi_cmd_rad, psi_cmd_rad, psi_rad, k_psi_phi: float = K_PSI_P
     ----------
     phi_cmd_rad, psi_cmd_rad, psi_rad : ndarray (N,)
         psi_cmd = NaN means "no heading hold": phi_ref = phi_cmd.
+    k_psi_phi : float
+        Heading-hold gain, rad of bank per rad of heading error (Table 2).
+    bank_limit_rad : float
+        Bank authority of the heading hold (rad).
 
     Returns
     -------

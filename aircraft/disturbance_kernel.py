@@ -15,8 +15,7 @@ import numba
 import numpy as np
 
 from aircraft import disturbance as dist_mod
-from aircraft.disturbance import (D_K_W1, D_SENSOR_AMP, D_SENSOR_OMEGA, D_SENSOR_PHASE, D_W1_AMP,
-                                  D_W1_OMEGA)
+from aircraft.disturbance import D_K_W1, D_SENSOR_AMP, D_SENSOR_OMEGA, D_SENSOR_PHASE, D_W1_AMP, D_W1_OMEGA
 from aircraft.state import COL_P, COL_PHI, COL_Q, COL_R, COL_THETA, N_STATE, check_fleet_state
 
 
@@ -70,6 +69,8 @@ def inject_kernel(t, c, J, X, X_meas_out, moment_out):
 class DisturbanceInjector:
     """Section-4 rate-sensor and w1-moment injection for a fleet of ``n`` aircraft.
 
+    The equivalent moment is scaled by ``config.w1_moment_gain_per_s``.
+
     Parameters
     ----------
     config : aircraft.disturbance.DisturbanceConfig
@@ -77,8 +78,6 @@ class DisturbanceInjector:
     n : int
     method : {"numba", "numpy"}
         :func:`inject_kernel` (default) or its reference :func:`aircraft.disturbance.inject`.
-
-    The equivalent moment is scaled by ``config.w1_moment_gain_per_s``.
     """
 
     def __init__(self, config, inertia_kgm2, n: int, method: str = "numba"):

@@ -146,7 +146,10 @@ def derivatives(t: float, X: np.ndarray, thrust_n: np.ndarray, surfaces_rad: np.
     ----------
     t : float
         Time (s); the model is autonomous, kept for integrator signatures.
-    X : (N, 12) state; thrust_n : (N,) N along body x; surfaces_rad : (N, 3) [δe, δa, δr]
+    X : (N, 12) state
+    thrust_n : (N,) N along body x
+    surfaces_rad : (N, 3) [δe, δa, δr]
+    params : AircraftParams, the aircraft's data
     scale : aerodynamic scale k (C_act = k C_nom), one value or a dict by axis
     w1_rps : (N, 3) or None, added to [φ̇, θ̇, ψ̇] (the paper's w1)
     moment_dist_nm : (N, 3) or None, added to the body moments [L̄, M, N]
@@ -192,7 +195,8 @@ def derivatives(t: float, X: np.ndarray, thrust_n: np.ndarray, surfaces_rad: np.
     Xd[:, S.phi:S.psi + 1] = eul
     # Velocity in north-east-down from the wind-axis velocity: V cosγ cosχ, V cosγ sinχ, −V sinγ.
     ub = V[:, None] * np.stack([ca * cb, sb, sa * cb], axis=-1)
-    Xd[:, S.x:S.h + 1] = np.einsum("nij,nj->ni", body_to_ned(phi, theta, psi), ub) * np.array([1.0, 1.0, -1.0])
+    Xd[:, S.x:S.h + 1] = (np.einsum("nij,nj->ni", body_to_ned(phi, theta, psi), ub)
+                          * np.array([1.0, 1.0, -1.0]))
     if wind_mps is not None:  # ground velocity = air velocity + wind
         Xd[:, S.x:S.h + 1] += wind_mps
     return Xd

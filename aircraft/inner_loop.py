@@ -27,12 +27,32 @@ from aircraft import speed as spd
 from aircraft.dynamics import model_terms
 from aircraft.dynamics_kernel import model_terms_kernel
 from aircraft.engine import throttle_for_thrust
-from aircraft.eso import Z3, Z4
 from aircraft.engine_kernel import throttle_for_thrust_kernel, throttle_one
+from aircraft.eso import Z3, Z4
 from aircraft.packed_params import pack_params
-from aircraft.state import (ATTITUDE, COL_AILERON, COL_ALPHA, COL_BETA, COL_ELEVATOR, COL_H, COL_P,
-                            COL_PHI, COL_PSI, COL_Q, COL_R, COL_RUDDER, COL_THETA, COL_THROTTLE, COL_V,
-                            RATES, SURFACES, C, S, check_dt, check_fleet_state)
+from aircraft.state import (
+    ATTITUDE,
+    COL_AILERON,
+    COL_ALPHA,
+    COL_BETA,
+    COL_ELEVATOR,
+    COL_H,
+    COL_P,
+    COL_PHI,
+    COL_PSI,
+    COL_Q,
+    COL_R,
+    COL_RUDDER,
+    COL_THETA,
+    COL_THROTTLE,
+    COL_V,
+    RATES,
+    SURFACES,
+    C,
+    S,
+    check_dt,
+    check_fleet_state,
+)
 from simbase.angles import clip_scalar, wrap_pi_scalar
 from simbase.layout import Layout
 from simbase.schema import Section, param
@@ -209,14 +229,18 @@ def control_law(p, n_sub, step_observers, use_eso, use_speed_obs, X, cmd, f, G, 
 
     Parameters
     ----------
-    p : (N_PARAMS,) packed gains (:data:`PARAMS`); n_sub : ESO Euler sub-steps
+    p : (N_PARAMS,) packed gains (:data:`PARAMS`)
+    n_sub : int, ESO Euler sub-steps
     step_observers : bool, advance the observers over the last interval (False on the first step)
     use_eso, use_speed_obs : bool, feed the ESO's / speed observer's estimates back
-    X : (N, 12) measured state; cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd (NaN = bank only)]
+    X : (N, 12) measured state
+    cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd (NaN = bank only)]
     f, G, drag, gxa, tmin, tmax : the nominal model terms (:func:`aircraft.dynamics.model_terms`)
-    z (4, N, 3), attf (N, 2, 2), x2d_f (N, 3), u_prev (N, 3), vref (N, 2), F_T (N,), chi (N,),
-    vobs (N, 2) : the controller's state, updated in place (``u_prev`` becomes the surfaces sent)
-    out_x1d, out_x2d (N, 3), out_F_T0 (N,), flags (N, N_FLAGS) bool : written
+    z, attf, x2d_f, u_prev, vref, F_T, chi, vobs : arrays
+        The controller's state, updated in place: z (4, N, 3), attf (N, 2, 2), x2d_f (N, 3),
+        u_prev (N, 3) (becomes the surfaces sent), vref (N, 2), F_T (N,), chi (N,), vobs (N, 2).
+    out_x1d, out_x2d, out_F_T0, flags : arrays
+        Written: out_x1d, out_x2d (N, 3), out_F_T0 (N,), flags (N, N_FLAGS) bool.
     """
     dt = p[P_DT]
     m = p[P_MASS]
@@ -641,6 +665,9 @@ class InnerLoop:
             Measured state (rate-sensor disturbance on p, q, r; attitude exact).
         cmd : ndarray (N, 4)
             [V_cmd (m/s), phi_cmd, theta_cmd, psi_cmd (rad)]; psi_cmd NaN = bank only.
+        check : bool
+            Check the call (after :meth:`reset`, finite time, shapes and finite commands);
+            False skips the checks for a caller that has made them.
         terms : tuple, optional
             Precomputed :meth:`model_terms` (f, G, D, g_xa, T_min, T_max): then
             :func:`control_law` (or its kernel) and the throttle map run on them. Without

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["thrust_demand_n", "thrust_command_filter", "chi_update", "speed_observer_step"]
+
 
 def thrust_demand_n(zbar_V, V_ref_dot, g_xa, drag_n, d_hat, alpha, beta, mass_kg: float, k_V: float):
     """F_T0, the thrust the backstepping law asks for (N), (N,)."""
@@ -36,6 +38,8 @@ def thrust_command_filter(F_T_prev, F_T0, T_min, T_max, rate_n_per_s: float, lag
         Thrust-rate limit.
     lag_alpha : float
         exp(-dt / tau) of the filter's lag.
+    dt_s : float
+        The step (s): the rate limit allows rate_n_per_s dt_s per step.
 
     Returns
     -------

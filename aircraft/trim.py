@@ -19,11 +19,24 @@ from pathlib import Path
 import numpy as np
 
 from aircraft.fdm import FDMError, make_fdm
-from simbase.files import atomic_write
-from aircraft.linearize import (MODE_NAMES, ModeIdentificationError, fg_linearization,
-                                jacobians, mode_eigenvalues, modes_of)
+from aircraft.linearize import (
+    MODE_NAMES,
+    ModeIdentificationError,
+    fg_linearization,
+    jacobians,
+    mode_eigenvalues,
+    modes_of,
+)
 from aircraft.state import C, S
+from simbase.files import atomic_write
 from simbase.units import DEG_TO_RAD, RAD_TO_DEG
+
+__all__ = [
+    "FDM_KINDS", "DEFAULT_DT_S", "MAX_SWEEP_POINTS", "UsageError", "parse_speeds", "analyse",
+    "CROSS_VALIDATION_SPEEDS_MPS", "CROSS_VALIDATION_SCALES", "CROSS_VALIDATION_ALTITUDE_M",
+    "TARGET_ALPHA_RAD", "TARGET_ELEVATOR_RAD", "TARGET_THROTTLE", "TARGET_WN_REL", "compare_backends",
+    "format_table", "pole_map", "modes_vs_speed", "write_outputs", "main",
+]
 
 FDM_KINDS: tuple[str, ...] = ("analytic", "jsbsim")
 DEFAULT_DT_S = 1.0 / 120.0  # the FDM rate of both backends
@@ -92,6 +105,7 @@ def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
     altitude_m : float, altitude above sea level (m)
     scale : float, aerodynamic scale k (C_act = k C_nom), > 0
     bank_rad : float, bank angle (rad); nonzero → steady coordinated turn
+    dt_s : float, the FDM step (s)
     fg_check : bool, add the ``jsbsim.FGLinearization`` cross-check (JSBSim only)
 
     Returns

@@ -230,11 +230,13 @@ def _parse_gusts(value):
                 out.append(g)
                 continue
             if not isinstance(g, dict):
-                raise FieldError(f"[{k}]", g, "a table with start_s, amplitude_mps and length_m or duration_s")
+                raise FieldError(f"[{k}]", g,
+                                 "a table with start_s, amplitude_mps and length_m or duration_s")
             unknown = sorted(set(g) - {"start_s", "amplitude_mps", "length_m", "duration_s", "shape"})
             if unknown:
-                raise FieldError(f"[{k}].{unknown[0]}", g[unknown[0]], "one of start_s, amplitude_mps, length_m, "
-                                 "duration_s, shape")
+                raise FieldError(
+                    f"[{k}].{unknown[0]}", g[unknown[0]], "one of start_s, amplitude_mps, length_m, "
+                    "duration_s, shape")
             try:
                 out.append(DiscreteGust(**g))
             except (TypeError, ValueError) as exc:
@@ -261,9 +263,10 @@ class WindParams(Section):
 
     steady_wind_mps: tuple = param((0.0, 0.0, 0.0), "steady wind (north, east, up) at reference_height_m",
                                    unit="m/s", lo=-100.0, hi=100.0, length=3)
-    reference_height_m: float = param(20.0 * FT_TO_M, "height of steady_wind_mps above ground (MIL-F-8785C "
-                                      "quotes its mean wind at 20 ft)", unit="m", lo=0.0, hi=3e4, lo_open=True,
-                                      source="standard")
+    reference_height_m: float = param(
+        20.0 * FT_TO_M, "height of steady_wind_mps above ground (MIL-F-8785C "
+        "quotes its mean wind at 20 ft)", unit="m", lo=0.0, hi=3e4, lo_open=True,
+        source="standard")
     profile: str = param("uniform", "steady wind with height: uniform, or log (MIL-F-8785C's low-altitude "
                          "mean-wind profile)", choices=PROFILES)
     roughness_length_m: float = param(2.0 * FT_TO_M, "z0 of the log profile (MIL-F-8785C: 0.15 ft for "
@@ -274,8 +277,9 @@ class WindParams(Section):
                          parse=_parse_gusts, type_text="array of tables", default_text="none")
     severity: str = param("none", "continuous Dryden turbulence of MIL-F-8785C", choices=SEVERITIES,
                           source="standard")
-    correlation: str = param("independent", "independent per-aircraft turbulence, or one frozen field sampled "
-                             "at each aircraft's position", choices=CORRELATIONS)
+    correlation: str = param(
+        "independent", "independent per-aircraft turbulence, or one frozen field sampled "
+        "at each aircraft's position", choices=CORRELATIONS)
     source: str = param("project", "the project's turbulence, or JSBSim's native milspec turbulence (JSBSim "
                         "backend only)", choices=SOURCES)
     wingspan_m: float = param(27.5 * FT_TO_M, "b of the rotational-gust spectra (the A4: 27.5 ft)", unit="m",
@@ -288,8 +292,9 @@ class WindParams(Section):
     frozen_min_wavenumber_rpm: float = param(3.0e-5, "frozen field: smallest |kappa| (kappa L = 0.016 at "
                                              "L = 1750 ft: below it < 1e-7 of the energy)", unit="rad/m",
                                              lo=0.0, lo_open=True)
-    onset_s: float = param(0.0, "the whole wind fades in as (1 - cos)/2 over this time (0: present from "
-                           "t = 0, met as a step gust by FDMs trimmed in still air)", unit="s", lo=0.0, hi=1e4)
+    onset_s: float = param(
+        0.0, "the whole wind fades in as (1 - cos)/2 over this time (0: present from "
+        "t = 0, met as a step gust by FDMs trimmed in still air)", unit="s", lo=0.0, hi=1e4)
     frozen_max_wavenumber_rpm: float = param(2.0, "frozen field: largest |kappa| (above the 0.84 rad/m "
                                              "Nyquist wavenumber of 150 m/s sampled at 40 Hz)", unit="rad/m",
                                              lo=0.0, hi=100.0, lo_open=True)
@@ -299,8 +304,9 @@ class WindParams(Section):
             raise FieldError("reference_height_m", self.reference_height_m,
                              f"a height above roughness_length_m = {self.roughness_length_m:g} m")
         if self.source == "jsbsim" and self.correlation == "frozen":
-            raise FieldError("correlation", self.correlation, "independent with source = \"jsbsim\" (JSBSim's "
-                             "native turbulence is one independent generator per instance)")
+            raise FieldError(
+                "correlation", self.correlation, "independent with source = \"jsbsim\" (JSBSim's "
+                "native turbulence is one independent generator per instance)")
         if self.frozen_min_wavenumber_rpm >= self.frozen_max_wavenumber_rpm:
             raise FieldError("frozen_min_wavenumber_rpm", self.frozen_min_wavenumber_rpm,
                              f"a value below frozen_max_wavenumber_rpm = {self.frozen_max_wavenumber_rpm:g}")
@@ -369,6 +375,7 @@ def turbulence_scales(height_m, severity: str, min_height_m: float = 10.0 * FT_T
     ----------
     height_m : float or (N,) array, m (clipped below at ``min_height_m``)
     severity : "none" | "light" | "moderate" | "severe"
+    min_height_m : float, m, the lowest height the scales are taken at
     """
     _check_choice("turbulence_scales", "severity", severity, SEVERITIES)
     h = np.maximum(np.asarray(height_m, dtype=float), min_height_m) * M_TO_FT
@@ -422,6 +429,9 @@ def dryden_psd(component: str, omega_rps, airspeed_mps: float, sigma_mps: float,
         "q" (σ, L are σ_w, L_w), "r" (σ, L are σ_v, L_v)
     omega_rps : (K,) circular frequencies, rad/s
     airspeed_mps : V
+    sigma_mps, L_m : σ (m/s) and L (m) of the component (see ``component``)
+    wingspan_m : b (m), for the rotational components
+    sigma_w_mps, L_w_m : not used (σ_w, L_w are passed as ``sigma_mps``, ``L_m`` for p and q)
     """
     w = np.asarray(omega_rps, dtype=float)
     V, s, L, b = float(airspeed_mps), float(sigma_mps), float(L_m), float(wingspan_m)
@@ -744,8 +754,12 @@ def independent_turbulence(ts, z, scales, V, psi, dt, b, now, nxt, rates) -> Non
     ----------
     ts : (N, 8) state [u, v1, v2, w1, w2, p, q_f, r_f] (unit-variance filters, span filters),
         advanced in place by Δξ = V dt
-    z : (N, 6) standard normals; scales : (N, 6) [σ_u, σ_v, σ_w, L_u, L_v, L_w] (m/s, m)
-    V : (N,) airspeed m/s; psi : (N,) heading rad; dt : s; b : wing span m
+    z : (N, 6) standard normals
+    scales : (N, 6) [σ_u, σ_v, σ_w, L_u, L_v, L_w] (m/s, m)
+    V : (N,) airspeed m/s
+    psi : (N,) heading rad
+    dt : float, s
+    b : float, wing span m
     now, nxt : (N, 3) out, the turbulence (north, east, up) at this step and the next
     rates : (N, 3) out, [p_g, q_g, r_g] rad/s at this step
     """

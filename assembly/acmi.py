@@ -26,10 +26,15 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from simbase.geodesy import LocalFrame
 from aircraft import N_STATE, S
-from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 from simbase.files import atomic_write_text
+from simbase.geodesy import LocalFrame
+from simbase.units import DEG_TO_RAD, RAD_TO_DEG
+
+__all__ = [
+    "REMOVAL_EVENTS", "MAX_RATE_HZ", "MODEL_NAME", "COLORS", "OBJECT_ID_BASE", "decimate_indices",
+    "acmi_text", "write_acmi",
+]
 
 REMOVAL_EVENTS = ("Destroyed", "LeftArea")  # the ACMI events that end an object here
 MAX_RATE_HZ = 10.0  # Tacview interpolates between frames; 10 Hz keeps files small
@@ -71,7 +76,8 @@ def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Seque
     t = np.asarray(t_s, dtype=float)
     X = np.asarray(X, dtype=float)
     if t.ndim != 1 or X.ndim != 3 or X.shape[0] != t.size or X.shape[2] != N_STATE:
-        raise ValueError(f"write_acmi: expected t_s (T,) and X (T, N, {N_STATE}), got {t.shape} and {X.shape}")
+        raise ValueError(f"write_acmi: expected t_s (T,) and X (T, N, {N_STATE}), "
+                         f"got {t.shape} and {X.shape}")
     if t.size and (not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0)):
         raise ValueError("write_acmi t_s: expected finite, non-decreasing times")
     gone_at = np.full(X.shape[1], np.inf)  # removal time of each aircraft
@@ -160,6 +166,10 @@ def write_acmi(path, t_s, X, origin_lat_deg: float, origin_lon_deg: float, names
         ISO 8601 UTC time of t = 0.
     max_rate_hz : float
         Frames are decimated to at most this rate (plus the last sample).
+    title : str
+        The flight's title (Tacview's ``Title`` property).
+    model_name : str
+        The aircraft model every object is shown as (Tacview's ``Name`` property).
     removals : {aircraft index (0-based): (t_s, "Destroyed" | "LeftArea")}, optional
         Aircraft that leave the flight at t_s (their states may be NaN from then on): the event
         and the removal line at the first frame at or after t_s, no position afterwards.

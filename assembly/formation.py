@@ -12,6 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "PAPER_LOOSE_OFFSETS_M", "PAPER_TIGHT_OFFSETS_M", "PAPER_REFERENCE_POINT_M",
+    "PAPER_FORMATION_HEADING_RAD", "check_offsets", "offsets_to_world", "assembly_points",
+]
+
 # The paper's formations (Section 4; signs lost in the text: choice, a V behind the leader
 # with point 2 on the left (west for a north-heading formation) and point 3 on the right,
 # so the Dubins paths of aircraft 2 (starting east of 3) and 3 cross: the paper's encounter).
@@ -38,7 +43,8 @@ def check_offsets(offsets_m, n_aircraft: int | None = None, name: str = "offsets
         i = int(np.argwhere(~np.isfinite(off))[0, 0])
         raise ValueError(f"{name}[{i}] = {off[i].tolist()}: expected finite numbers")
     if n_aircraft is not None and off.shape[0] != n_aircraft:
-        raise ValueError(f"{name}: {off.shape[0]} offsets for {n_aircraft} aircraft; expected one per aircraft")
+        raise ValueError(f"{name}: {off.shape[0]} offsets for {n_aircraft} aircraft; "
+                         "expected one per aircraft")
     d = np.linalg.norm(off[:, None, :] - off[None, :, :], axis=-1) + np.eye(off.shape[0]) * 1e18
     i, j = np.unravel_index(np.argmin(d), d.shape)
     if off.shape[0] > 1 and d[i, j] < 1e-6:

@@ -44,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["GROUND_STATION", "EVENT_NAMES", "Event", "GroundStation"]
+
 # Float tolerance when comparing the clock with a retransmission or assignment deadline,
 # so that 10 steps of 0.1 s count as 1.0 s.
 _TIME_EPS_S = 1e-9
@@ -208,8 +210,9 @@ class GroundStation:
                 events.append(Event(t, GROUND_STATION, "assembly_failed", self._detail))
                 return events
             self._retransmissions += 1
-            events.append(Event(t, GROUND_STATION, "retransmit",
-                                f"attempt {self._retransmissions}/{self.max_retransmissions} to aircraft {names}"))
+            events.append(Event(
+                t, GROUND_STATION, "retransmit",
+                f"attempt {self._retransmissions}/{self.max_retransmissions} to aircraft {names}"))
             self._send(t, silent, events)
         return events
 

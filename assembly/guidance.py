@@ -57,7 +57,8 @@ from simbase.angles import wrap_pi_scalar as _wrap
 __all__ = ["FleetGuidance", "GuidanceOutput", "right_of_way_force", "blend_field", "blend_field_kernel",
            "phase_laws", "phase_laws_kernel", "finish_commands", "finish_commands_kernel"]
 
-_PA, _HOLD, _ACC, _TIGHT = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING), int(Phase.ACCOMPANYING), int(Phase.TIGHT)
+_PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
+_ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
 _IV, _IH = int(S.V), int(S.h)
 
 
@@ -169,12 +170,16 @@ def phase_laws(ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fp
 
     Parameters
     ----------
-    ph : (N,) int phases; have_paths : bool, paths allocated
+    ph : (N,) int phases
+    have_paths : bool, paths allocated
     V_sb, psi_sb, h_sb : (N,) STANDBY speed (m/s), heading (rad), altitude (m)
-    X : (N, 12) fleet state; climb : flight-path bound (rad); tau : altitude-hold time constant (s)
+    X : (N, 12) fleet state
+    climb : float, flight-path bound (rad)
+    tau : float, altitude-hold time constant (s)
     bank, head, fpa : (N,) follower bank (rad), vector-field heading (rad), flight path (rad)
     V_arr, V_acc : (N,) point-assembly and accompanying speed laws (m/s)
-    tc : (N, 4) tight commands (only read in TIGHT and COMPLETE); th0 : (N,) trim pitch (rad)
+    tc : (N, 4) tight commands (only read in TIGHT and COMPLETE)
+    th0 : (N,) trim pitch (rad)
     F : (N, 3) repulsion (m/s)
     wings_level : bool, HOLDING/ACCOMPANYING fly wings level (bank only) instead of the route heading
     standby_field : bool, the field acts in STANDBY too
@@ -185,8 +190,9 @@ def phase_laws(ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fp
     law (5, N) rows [V_c, phi_c, gamma_c, psi_c (NaN = bank only), psi_dir], the masked F (N, 3).
     """
     if method == "numba":
-        return phase_laws_kernel(ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fpa, V_arr, V_acc,
-                                 tc, th0, F, wings_level, standby_field)
+        return phase_laws_kernel(
+            ph, have_paths, V_sb, psi_sb, h_sb, X, climb, tau, bank, head, fpa, V_arr, V_acc,
+            tc, th0, F, wings_level, standby_field)
     if method != "numpy":
         raise ValueError(f"phase_laws method = {method!r}; expected 'numba' or 'numpy'")
     n = ph.shape[0]
@@ -259,27 +265,34 @@ def finish_commands(V_b, psi_b, gam_b, Fm, law, th0, V_lo, V_hi, max_fp, V0, ste
     Parameters
     ----------
     V_b, psi_b, gam_b : (N,) blended speed (m/s), heading and flight path (rad)
-    Fm : (N, 3) the repulsion that acted; law : (5, N) from :func:`phase_laws`
-    th0 : (N,) trim pitch (rad); V_lo, V_hi : speed bounds (m/s); max_fp : flight-path bound (rad)
-    V0 : (N,) previous speed command (m/s) or None (no slew); step : largest change (m/s)
+    Fm : (N, 3) the repulsion that acted
+    law : (5, N) from :func:`phase_laws`
+    th0 : (N,) trim pitch (rad)
+    V_lo, V_hi : float, speed bounds (m/s)
+    max_fp : float, flight-path bound (rad)
+    V0 : (N,) previous speed command (m/s) or None (no slew)
+    step : float, largest change (m/s)
     method : {"numba", "numpy"}
     """
     slew = V0 is not None
     V0 = V_b if V0 is None else V0
     if method == "numba":
-        return finish_commands_kernel(V_b, psi_b, gam_b, Fm, law, th0, float(V_lo), float(V_hi), float(max_fp),
-                                      slew, V0, float(step))
+        return finish_commands_kernel(
+            V_b, psi_b, gam_b, Fm, law, th0, float(V_lo), float(V_hi), float(max_fp),
+            slew, V0, float(step))
     if method != "numpy":
         raise ValueError(f"finish_commands method = {method!r}; expected 'numba' or 'numpy'")
     phi_c, psi_c, psi_dir = law[1], law[3], wrap_pi(law[4])
     bank_only = np.isnan(psi_c)
     avoiding = bank_only & np.any(Fm != 0.0, axis=1)
     dpsi = wrap_pi(psi_b - psi_dir)
-    psi_out = np.where(avoiding, psi_b, np.where(bank_only, np.nan, wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi)))
+    psi_out = np.where(avoiding, psi_b,
+                       np.where(bank_only, np.nan, wrap_pi(np.where(bank_only, 0.0, psi_c) + dpsi)))
     V = np.clip(V_b, V_lo, V_hi)
     if slew:
         V = V0 + np.clip(V - V0, -step, step)
-    return np.column_stack([V, np.where(avoiding, 0.0, phi_c), th0 + np.clip(gam_b, -max_fp, max_fp), psi_out])
+    return np.column_stack([V, np.where(avoiding, 0.0, phi_c), th0 + np.clip(gam_b, -max_fp, max_fp),
+                            psi_out])
 
 
 @numba.njit(cache=True)
@@ -378,6 +391,7 @@ class FleetGuidance:
 
         Parameters
         ----------
+        t : float, s, the time of the start (of the events)
         paths : N ``DubinsPath`` (aircraft order), each ending at its assembly point
         assignment : (N,) int, 0-based point of each aircraft (``AllocationResult.assignment``);
             None = identity. Offsets are per point, so aircraft i flies offset[assignment[i]].
@@ -388,7 +402,8 @@ class FleetGuidance:
             raise ValueError(f"start_assembly: {len(paths)} paths for {self.n} aircraft")
         a = np.arange(self.n) if assignment is None else np.asarray(assignment, dtype=int)
         if sorted(a.tolist()) != list(range(self.n)):
-            raise ValueError(f"start_assembly: assignment {a.tolist()}: expected a permutation of 0..{self.n - 1}")
+            raise ValueError(f"start_assembly: assignment {a.tolist()}: "
+                             f"expected a permutation of 0..{self.n - 1}")
         self.loose_offsets_m = np.asarray(self.sc.formation.loose_offsets_m, dtype=float)[a]
         self.tight_offsets_m = np.asarray(self.sc.formation.tight_offsets_m, dtype=float)[a]
         self.tracks = pf.build_tracks(paths, self.sc.path_following.sample_step_m, altitude_profiles)
@@ -534,9 +549,10 @@ class FleetGuidance:
             ph = mach.phase
             V_h = consensus.reference_speed(mach.n_arrived, n if self._all else mach.n_members, self.V_min,
                                             self.V_max)
-        law, Fm = phase_laws(ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m, X,
-                             self.sc.dubins.max_climb_angle_rad, self.altitude_tau_s, bank, head, fpa, V_arr, V_acc,
-                             tc, th0, F, gd.accompany_lateral == "wings_level", gd.standby_field, method=method)
+        law, Fm = phase_laws(
+            ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m, X,
+            self.sc.dubins.max_climb_angle_rad, self.altitude_tau_s, bank, head, fpa, V_arr, V_acc,
+            tc, th0, F, gd.accompany_lateral == "wings_level", gd.standby_field, method=method)
         if self.tactical is not None:
             law, res_events = self._resolve(t, X, Xh, A if known is None else known, law)
             events += res_events

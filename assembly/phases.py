@@ -28,6 +28,7 @@ import numpy as np
 from aircraft import S
 from assembly import consensus
 
+__all__ = ["Phase", "Event", "PhaseMachine", "phase_scan", "phase_scan_kernel"]
 
 
 class Phase(IntEnum):
@@ -64,7 +65,8 @@ class PhaseMachine:
             raise ValueError(f"PhaseMachine method = {method!r}; expected 'numba' or 'numpy'")
         self.method = method
         if int(n) != scenario.n:
-            raise ValueError(f"PhaseMachine: n = {n} but scenario {scenario.name!r} has {scenario.n} aircraft")
+            raise ValueError(f"PhaseMachine: n = {n} but scenario {scenario.name!r} "
+                             f"has {scenario.n} aircraft")
         self.n = int(n)
         self.cfg = scenario.phases
         self.formation = scenario.formation
@@ -146,6 +148,7 @@ class PhaseMachine:
 
         Parameters
         ----------
+        t : float, s, the time of the start (of the events)
         assignment : (N,) int, 0-based point of each aircraft (None = identity). The
             formation offsets are listed per POINT; aircraft i's offset is that of its point.
         """
@@ -296,7 +299,8 @@ class PhaseMachine:
             if t - self._complete_since_s >= self.cfg.complete_hold_s:
                 self._set(t, self.members, Phase.COMPLETE, events)
                 self.completions_s.append(t)
-                events.append((t, 0, "complete", f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
+                events.append((t, 0, "complete",
+                               f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
         else:
             self._complete_since_s = None
 
@@ -307,9 +311,13 @@ def phase_scan(ph, d, L, arrival, V, radius, tol, method: str = "numba"):
 
     Parameters
     ----------
-    ph : (N,) int phases; d : (N,) distance to the point (m); L : (N,) remaining path (m)
-    arrival : (N,) arrival times (NaN: not arrived); V : (N,) airspeeds (m/s)
-    radius : arrival radius (m); tol : path-end tolerance (m)
+    ph : (N,) int phases
+    d : (N,) distance to the point (m)
+    L : (N,) remaining path (m)
+    arrival : (N,) arrival times (NaN: not arrived)
+    V : (N,) airspeeds (m/s)
+    radius : float, arrival radius (m)
+    tol : float, path-end tolerance (m)
     method : {"numba", "numpy"}
 
     Returns

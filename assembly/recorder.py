@@ -12,10 +12,10 @@ valid files:
     numbered 1..N; phase by name).
 ``topology.csv``
     ``t, i, j, distance, weight, in_g1`` (distance: the true distance of the pair) per step
-    for every ordered pair i != j that is in G1 or within R_c (``topology_log="sparse"``, the default) or for every pair
-    (``"all"``); 1-based, ``in_g1`` 0/1. Row (i, j) holds entry ``[i-1, j-1]`` of the
-    matrices given to :meth:`Recorder.record_step`, in the caller's convention (the
-    mission's ``A[i, j]``: aircraft i receives from j).
+    for every ordered pair i != j that is in G1 or within R_c (``topology_log="sparse"``, the
+    default) or for every pair (``"all"``); 1-based, ``in_g1`` 0/1. Row (i, j) holds entry
+    ``[i-1, j-1]`` of the matrices given to :meth:`Recorder.record_step`, in the caller's
+    convention (the mission's ``A[i, j]``: aircraft i receives from j).
 ``events.csv``
     ``t, aircraft, event, detail`` (aircraft 0 = ground station / fleet).
 ``summary.json``
@@ -37,8 +37,14 @@ from typing import Iterable, Mapping
 import numba
 import numpy as np
 
-from simbase.files import atomic_write_text
 from aircraft import CONTROL_NAMES, N_CONTROL, N_STATE, S
+from simbase.files import atomic_write_text
+
+__all__ = [
+    "FLOAT_FORMAT", "CMD_NAMES", "N_CMD", "AIR_NAMES", "N_AIR", "TRAJECTORY_COLUMNS", "TOPOLOGY_COLUMNS",
+    "EVENT_COLUMNS", "GrowingArray", "Recorder", "record_pairs", "record_pairs_kernel", "summary_text",
+    "write_summary", "min_separation", "pair_min_separation", "collisions",
+]
 
 # Choice: one fixed float format for every CSV column and for summary.json.
 FLOAT_FORMAT = "%.10g"
@@ -127,6 +133,10 @@ class GrowingArray:
 class Recorder:
     """Per-guidance-step record of the mission, with every pair's separation checked online.
 
+    Memory is O(T N) for the states and O(links) for the topology log; the separation of
+    EVERY pair at EVERY recorded step is reduced online to per-pair minima and collision
+    intervals (:meth:`min_separation`, :meth:`collisions`).
+
     Parameters
     ----------
     n : int
@@ -142,17 +152,14 @@ class Recorder:
     method : {"numba", "numpy"}
         The per-step pair bookkeeping: :func:`record_pairs_kernel` or its numpy
         reference :func:`record_pairs`.
-
-    Memory is O(T N) for the states and O(links) for the topology log; the separation of
-    EVERY pair at EVERY recorded step is reduced online to per-pair minima and collision
-    intervals (:meth:`min_separation`, :meth:`collisions`).
     """
 
     def __init__(self, n: int, z_min_m: float = 0.0, comm_radius_m: float = math.inf,
                  topology_log: str = "sparse", capacity_steps: int = 256, method: str = "numba"):
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"Recorder n = {n!r}; expected an integer number of aircraft >= 1")
-        if isinstance(capacity_steps, bool) or not isinstance(capacity_steps, (int, np.integer)) or capacity_steps < 1:
+        if (isinstance(capacity_steps, bool) or not isinstance(capacity_steps, (int, np.integer))
+                or capacity_steps < 1):
             raise ValueError(f"Recorder capacity_steps = {capacity_steps!r}; expected an integer >= 1")
         if topology_log not in ("sparse", "all"):
             raise ValueError(f"Recorder topology_log = {topology_log!r}; expected 'sparse' or 'all'")
@@ -220,7 +227,8 @@ class Recorder:
                                    ("weight", weight, (n, n)),
                                    ("in_g1", in_g1, (n, n))):
                 if np.shape(a) != shape:
-                    raise ValueError(f"Recorder.record_step {name}: expected shape {shape}, got {np.shape(a)}")
+                    raise ValueError(f"Recorder.record_step {name}: expected shape {shape}, "
+                                     f"got {np.shape(a)}")
         k = len(self._t)
         self._t.append(t_s)
         self._phase.append(phase)
@@ -475,17 +483,21 @@ def record_pairs(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_min_k, 
         The true fleet state: distances d_ij are taken between its positions (never between
         what aircraft believe), so every safety figure is the real separation.
     w : (N, N) float
-        Weights of this step; g : (N, N) bool, G1 membership.
+        Weights of this step.
+    g : (N, N) bool
+        G1 membership.
     k : int
         Index of the step.
     z_min, comm_radius : float
-        Collision radius and R_c (m); ``log_all`` logs every ordered pair, else the pairs in
-        G1 or within R_c.
+        Collision radius and R_c (m).
+    log_all : bool
+        Log every ordered pair, else the pairs in G1 or within R_c.
     pair_min, pair_min_k, close_first_k, close_steps : (P,) arrays over the pairs i < j
         (row-major), updated in place: smallest distance and its step, first step closer
         than z_min (-1: never) and the number of such steps.
     w_max : (N, N), updated in place: the largest weight of each ordered pair.
     log_k, log_ij, log_dw, log_g1 : buffers of the topology log, written from row ``pos``.
+    pos : int, the number of rows already in the log
 
     Returns
     -------
@@ -618,7 +630,8 @@ def _phase_name_table(phase_names, phase: np.ndarray) -> np.ndarray:
     table = np.array([items.get(k, "") for k in range(size)], dtype=object)
     for k, name in items.items():
         if "," in name or "\n" in name or '"' in name:
-            raise ValueError(f"Recorder.write phase_names[{k}] = {name!r}; a phase name may not contain , \" or newline")
+            raise ValueError(f"Recorder.write phase_names[{k}] = {name!r}; "
+                             "a phase name may not contain , \" or newline")
     return table
 
 

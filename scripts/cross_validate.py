@@ -15,10 +15,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from simbase.files import atomic_write
 from aircraft.linearize import MODE_NAMES
-from aircraft.trim import (TARGET_ALPHA_RAD, TARGET_ELEVATOR_RAD, TARGET_THROTTLE, TARGET_WN_REL,
-                           compare_backends)
+from aircraft.trim import (
+    TARGET_ALPHA_RAD,
+    TARGET_ELEVATOR_RAD,
+    TARGET_THROTTLE,
+    TARGET_WN_REL,
+    compare_backends,
+)
+from simbase.files import atomic_write
 from simbase.units import RAD_TO_DEG
 
 DEFAULT_CSV = Path(__file__).resolve().parents[1] / "data" / "cross_validation.csv"
@@ -27,7 +32,8 @@ CSV_FLOAT_FORMAT = "%.6g"  # fixed format: identical inputs give a byte-identica
 
 def write_csv(df: pd.DataFrame, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n"))
+    atomic_write(path, lambda tmp: df.to_csv(tmp, index=False, float_format=CSV_FLOAT_FORMAT,
+                                             lineterminator="\n"))
 
 
 def markdown(df: pd.DataFrame) -> str:

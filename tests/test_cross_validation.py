@@ -7,8 +7,15 @@ import numpy as np
 import pytest
 
 from aircraft.linearize import MODE_NAMES
-from aircraft.trim import (CROSS_VALIDATION_SCALES, CROSS_VALIDATION_SPEEDS_MPS, TARGET_ALPHA_RAD,
-                           TARGET_ELEVATOR_RAD, TARGET_THROTTLE, TARGET_WN_REL, compare_backends)
+from aircraft.trim import (
+    CROSS_VALIDATION_SCALES,
+    CROSS_VALIDATION_SPEEDS_MPS,
+    TARGET_ALPHA_RAD,
+    TARGET_ELEVATOR_RAD,
+    TARGET_THROTTLE,
+    TARGET_WN_REL,
+    compare_backends,
+)
 
 
 @pytest.fixture(scope="module")
@@ -24,8 +31,10 @@ def test_all_conditions_compared(rows):
 def test_trim_targets(rows):
     for r in rows:
         cond = f"k = {r['scale']}, V = {r['speed_mps']} m/s"
-        assert abs(r["d_alpha_rad"]) <= TARGET_ALPHA_RAD, f"alpha off by {np.degrees(r['d_alpha_rad']):.3f} deg at {cond}"
-        assert abs(r["d_elevator_rad"]) <= TARGET_ELEVATOR_RAD, f"elevator off by {r['d_elevator_rad']:.5f} rad at {cond}"
+        assert abs(r["d_alpha_rad"]) <= TARGET_ALPHA_RAD, (
+            f"alpha off by {np.degrees(r['d_alpha_rad']):.3f} deg at {cond}")
+        assert abs(r["d_elevator_rad"]) <= TARGET_ELEVATOR_RAD, (
+            f"elevator off by {r['d_elevator_rad']:.5f} rad at {cond}")
         assert abs(r["d_throttle"]) <= TARGET_THROTTLE, f"throttle off by {r['d_throttle']:.4f} at {cond}"
 
 

@@ -11,8 +11,18 @@ import pytest
 
 from aircraft.state import S
 from assembly.figures import (
-    FIGURE_FILES, build_figures, figure_3d, figure_g1, figure_plan, figure_profile, figure_states,
-    figure_topology, figure_weight_function, make_figures, select_pairs, weight_function,
+    FIGURE_FILES,
+    build_figures,
+    figure_3d,
+    figure_g1,
+    figure_plan,
+    figure_profile,
+    figure_states,
+    figure_topology,
+    figure_weight_function,
+    make_figures,
+    select_pairs,
+    weight_function,
 )
 
 G1 = ((1, 2), (2, 4), (4, 5), (5, 3), (3, 1))
@@ -133,7 +143,8 @@ def test_states_figure_plots_v_phi_theta_psi_h_and_phase_lines():
         for i, ln in enumerate(data):
             np.testing.assert_allclose(ln.get_ydata(), exp[:, i], rtol=1e-12)
             np.testing.assert_array_equal(ln.get_xdata(), t)
-        vl = {ln.get_gid(): ln.get_xdata()[0] for ln in ax.get_lines() if (ln.get_gid() or "").startswith("phase-")}
+        vl = {ln.get_gid(): ln.get_xdata()[0] for ln in ax.get_lines()
+              if (ln.get_gid() or "").startswith("phase-")}
         assert vl == {"phase-accompanying": 30.0, "phase-tight": 60.0}  # NaN skipped
     # the unwrapped heading is continuous although the input wraps
     psi = fig.axes[3].get_lines()[0].get_ydata()

@@ -7,10 +7,20 @@ from aircraft.dynamics import derivatives
 from aircraft.engine import thrust_n
 from aircraft.fdm import LinearizableFDM
 from aircraft.jsbsim_fdm import JSBSimFleet
-from aircraft.linearize import (INPUT_STEP, LATERAL_STATES, LONGITUDINAL_STATES, MODE_NAMES,
-                                STATE_STEP, ModeIdentificationError, fg_linearization,
-                                identify_modes, jacobians, mode_eigenvalues, modes_of,
-                                split_models)
+from aircraft.linearize import (
+    INPUT_STEP,
+    LATERAL_STATES,
+    LONGITUDINAL_STATES,
+    MODE_NAMES,
+    STATE_STEP,
+    ModeIdentificationError,
+    fg_linearization,
+    identify_modes,
+    jacobians,
+    mode_eigenvalues,
+    modes_of,
+    split_models,
+)
 from aircraft.state import STATE_NAMES, S
 
 DT = 1.0 / 120.0
@@ -53,7 +63,8 @@ def test_identify_modes_through_the_12_state_layout():
     A = np.zeros((12, 12))
     lon = [S.V, S.alpha, S.q, S.theta]
     lat = [S.beta, S.p, S.r, S.phi]
-    A[np.ix_(lon, lon)] = np.block([[_block(-2 + 3j), np.zeros((2, 2))], [np.zeros((2, 2)), _block(-0.02 + 0.1j)]])
+    A[np.ix_(lon, lon)] = np.block([[_block(-2 + 3j), np.zeros((2, 2))],
+                                    [np.zeros((2, 2)), _block(-0.02 + 0.1j)]])
     A[np.ix_(lat, lat)] = np.diag([-5.0, -0.003, 0.0, 0.0])
     A[np.ix_(lat[2:], lat[2:])] = _block(-0.5 + 4j)
     m = modes_of(A)
@@ -91,12 +102,12 @@ def _direct_jacobian(fleet, X0, U0, shrink=3.0):
         h = STATE_STEP[j] / shrink
         e = np.zeros((1, 12))
         e[0, j] = 1.0
-        A[:, j] = d(lambda s: f(X0 + s[0] * e, U0), np.array([0.0]), h)[0]
+        A[:, j] = d(lambda s, e=e: f(X0 + s[0] * e, U0), np.array([0.0]), h)[0]
     for j in range(4):
         h = INPUT_STEP[j] / shrink
         e = np.zeros((1, 4))
         e[0, j] = 1.0
-        B[:, j] = d(lambda s: f(X0, U0 + s[0] * e), np.array([0.0]), h)[0]
+        B[:, j] = d(lambda s, e=e: f(X0, U0 + s[0] * e), np.array([0.0]), h)[0]
     return A, B
 
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from conftest import fleet_at
-
 from assembly.graphs import adjacency_from_edges, g1_edges, is_strongly_connected, strong_components
 from assembly.topology import TopologyParams, adjacency, link_weight
+
+from conftest import fleet_at
 
 DEFAULT_G1_EDGES = g1_edges("paper", 5)
 
@@ -65,7 +65,8 @@ def test_adjacency_rules_and_laplacian_rows(method):
 @METHODS
 def test_variable_link_forms_between_2_and_3_when_close(method):
     A1 = adjacency_from_edges(DEFAULT_G1_EDGES, 5)
-    pos = fleet_at(np.array([[0, 0, 0], [5000, 500, 0], [5000, -500, 0], [20000, 0, 0], [-20000, 0, 0]], float))
+    pos = fleet_at(np.array([[0, 0, 0], [5000, 500, 0], [5000, -500, 0], [20000, 0, 0], [-20000, 0, 0]],
+                            float))
     topo = adjacency(pos, A1, P, method=method)
     w = link_weight(1000.0, P)
     assert topo.A2[1, 2] == pytest.approx(w) and topo.A2[2, 1] == pytest.approx(w)

@@ -26,11 +26,11 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from simbase.files import atomic_write_bytes, atomic_write_text
 from assembly.campaign import adapter
 from assembly.campaign.plan import run_folder_name
 from assembly.campaign.spec import CampaignSpec
 from assembly.campaign.stats import flown, number
+from simbase.files import atomic_write_bytes, atomic_write_text
 
 __all__ = [
     "write_report",
@@ -395,8 +395,9 @@ def write_report(
         dd = p.get(f"mean_distance_to_arrival_m_{b}_minus_{a}")
         if dt or dd:
             lines.append(
-                f"Where both have the value, time to complete {b} − {a}: median {_fmt((dt or {}).get('median'))} s "
-                f"(p95 {_fmt((dt or {}).get('p95'))} s); mean distance flown to the assembly points {b} − {a}: "
+                f"Where both have the value, time to complete {b} − {a}: "
+                f"median {_fmt((dt or {}).get('median'))} s (p95 {_fmt((dt or {}).get('p95'))} s); "
+                f"mean distance flown to the assembly points {b} − {a}: "
                 f"median {_fmt((dd or {}).get('median'))} m (p95 {_fmt((dd or {}).get('p95'))} m).")
         lines.append("")
     if spec.sweep is not None:
