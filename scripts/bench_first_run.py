@@ -57,7 +57,8 @@ def first_run(fdm: str, duration_s: float | None, workdir: Path) -> dict:
     out = {}
     for label in ("first", "warm"):
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-c", _CHILD, *args], cwd=clone, env=env, capture_output=True, text=True)
+        r = subprocess.run([sys.executable, "-c", _CHILD, *args], cwd=clone, env=env, capture_output=True,
+                           text=True)
         out[f"{label}_wall_s"] = time.perf_counter() - t0
         if r.returncode not in (0, 1):
             raise RuntimeError(f"{fdm}: exit status {r.returncode}: {r.stderr[-2000:]}")

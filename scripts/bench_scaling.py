@@ -1,4 +1,4 @@
-"""How the mission's cost grows with the fleet: wall time, time per aircraft-second and memory.
+"""How the mission's cost grows with the fleet: wall time, time per aircraft-step and memory.
 
 Run from the repository root (on a quiet machine: the load average is printed with the table)::
 
@@ -7,21 +7,22 @@ Run from the repository root (on a quiet machine: the load average is printed wi
 
 For each fleet size N and backend, one generated scenario (``python -m assembly.scenario
 generate --n N --layout paper_like --formation v --seed 0``, every default of the project) is
-flown for ``--duration`` simulated seconds in a fresh process, after a short warm-up run of the
-same size in that process (numba's kernels loaded, JSBSim's model files read). Each row gives
-the wall time of the measured run (from the mission's start to the end of its loop, no files),
-the real-time factor, and the process's peak resident memory. The cost of flying is separated
-from the start-up (the allocation and the path planning, at the assembly command) by a run of
-half the length: the marginal cost per simulated second is (wall(D) - wall(D/2)) / (D/2),
-given per aircraft and guidance step (10 Hz: one step of guidance, 4 of the inner loop and
-12 of the FDM), and the start-up is what remains of wall(D); the allocation's own time (the
-mission's call of :func:`assembly.allocation.allocate`) is given too. The allocation (N^2 Dubins paths) and the path stretching are part of the
-run, as in a user's run.
+flown in a fresh process, after a short warm-up run of the same size in that process (numba's
+kernels loaded, JSBSim's model files read). Each row gives the wall time of a run of
+``--duration`` simulated seconds (from the mission's start to the end of its loop, no files),
+its real-time factor, and the process's peak resident memory.
+
+The cost of flying is separated from the start-up (the allocation and the path planning, at
+the assembly command) by a second run of half the length: the marginal cost per simulated
+second is (wall(D) - wall(D/2)) / (D/2), given per aircraft and guidance step (10 Hz: one step
+of guidance, 4 of the inner loop and 12 of the FDM); the start-up is what remains of wall(D).
+The allocation's own time (the mission's call of :func:`assembly.allocation.allocate`, the N^2
+Dubins paths and the matching) is given too.
 
 ``--memory-n`` adds one run of that size and length with its record kept (the memory a
 600 s, 100-aircraft run needs: the recorder's arrays grow with N x steps, the topology log
-with the pairs within R_c). ``--plot`` writes a log-log plot of the wall time per simulated
-second (flying, without the start-up) against N, with lines of slope 1 and 2 for reference.
+with the pairs within R_c). ``--plot`` writes a log-log plot of the flying cost per simulated
+second against N, with lines of slope 1 and 2 for reference.
 """
 from __future__ import annotations
 
@@ -41,11 +42,10 @@ def measure(n: int, fdm: str, duration_s: float, warmup_s: float) -> dict:
     import time
     import tomllib
 
+    import assembly.mission as mission_module
     from assembly.mission import Mission, MissionOptions
     from assembly.scenario import scenario_from_document
     from assembly.scenario.generate import generate
-
-    import assembly.mission as mission_module
 
     sc = scenario_from_document(tomllib.loads(generate(n, "paper_like", "v", 0)), Path(f"bench_n{n}.toml"))
     allocate, allocation_s = mission_module.allocate, []
@@ -89,13 +89,15 @@ def _child(n: int, fdm: str, duration_s: float, warmup_s: float) -> dict:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| backend | N | simulated (s) | wall (s) | real-time factor | start-up (s) | of it, allocation (s) "
-             "| flying: real-time factor | flying: µs per aircraft-step (10 Hz guidance step) | peak memory (MB) |",
+    lines = ["| backend | N | simulated (s) | wall (s) | real-time factor | start-up (s) "
+             "| of it, allocation (s) | flying: real-time factor "
+             "| flying: µs per aircraft-step (10 Hz guidance step) | peak memory (MB) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         alloc = "-" if r["allocation_s"] is None else f"{r['allocation_s']:.2f}"
-        lines.append(f"| {r['fdm']} | {r['n']} | {r['sim_s']:.0f} | {r['wall_s']:.1f} | {r['realtime_factor']:.1f} "
-                     f"| {r['startup_s']:.1f} | {alloc} | {r['marginal_realtime_factor']:.1f} "
+        lines.append(f"| {r['fdm']} | {r['n']} | {r['sim_s']:.0f} | {r['wall_s']:.1f} "
+                     f"| {r['realtime_factor']:.1f} | {r['startup_s']:.1f} | {alloc} "
+                     f"| {r['marginal_realtime_factor']:.1f} "
                      f"| {r['us_per_aircraft_step']:.0f} | {r['peak_rss_mb']:.0f} |")
     return "\n".join(lines)
 

@@ -32,12 +32,23 @@ class CompileNotice(event.Listener):
         self.compilations = 0
 
     def on_start(self, ev) -> None:
+        """A compilation starts: write the message if it is the first.
+
+        Parameters
+        ----------
+        ev : numba.core.event.Event, the ``"numba:compile"`` event
+        """
         if self.compilations == 0:
             self._write(MESSAGE)
         self.compilations += 1
 
     def on_end(self, ev) -> None:
-        pass
+        """A compilation ends: nothing to do.
+
+        Parameters
+        ----------
+        ev : numba.core.event.Event, the ``"numba:compile"`` event
+        """
 
 
 def _tqdm_write(stream: TextIO) -> Callable[[str], None]:

@@ -518,7 +518,8 @@ def test_sweep_statistics_and_heat_map_hold_the_rate_of_each_cell(tmp_path):
             j = [0.05, 0.1, 0.2].index(c["values"]["gains.K_x"])
             want = sum(collides(p) for p in plan if p.cell == c["cell"] and p.variant == v) / 3
             assert c["variants"][v]["collision"]["rate"] == want == grid[i, j]
-            smallest = min(100.0 if collides(p) else 400.0 for p in plan if p.cell == c["cell"] and p.variant == v)
+            mine = [p for p in plan if p.cell == c["cell"] and p.variant == v]
+            smallest = min(100.0 if collides(p) else 400.0 for p in mine)
             assert sep[i, j] == smallest
     assert columns_of(spec)[:6] == ["run", "draw", "cell", "gains.K_V", "gains.K_x", "variant"]
     write_report(tmp_path, spec, rows, st)
@@ -536,10 +537,13 @@ def test_a_heat_map_over_a_vector_valued_key():
     for i, sev in enumerate(("none", "light")):
         for j, w in enumerate(winds):
             rate = 0.25 * (2 * i + j)
-            cells.append({"values": {"wind.severity": sev, "wind.steady_wind_mps": w}, "variants": {"base": {
-                "collision": {"rate": rate}, "completion": {"rate": 1.0 - rate},
-                "min_separation_m": {"min": 100.0 * (i + 1) + j}, "time_to_complete_s": {"median": 300.0 + j}}}})
-    fig = figure_sweep({"sweep": {"keys": ["wind.severity", "wind.steady_wind_mps"], "cells": cells}}, ["base"])
+            stats = {"collision": {"rate": rate}, "completion": {"rate": 1.0 - rate},
+                     "min_separation_m": {"min": 100.0 * (i + 1) + j},
+                     "time_to_complete_s": {"median": 300.0 + j}}
+            values = {"wind.severity": sev, "wind.steady_wind_mps": w}
+            cells.append({"values": values, "variants": {"base": stats}})
+    keys = ["wind.severity", "wind.steady_wind_mps"]
+    fig = figure_sweep({"sweep": {"keys": keys, "cells": cells}}, ["base"])
     collision, sep = fig.axes[0].images[0].get_array(), fig.axes[4].images[0].get_array()
     assert collision.tolist() == [[0.0, 0.25], [0.5, 0.75]]
     assert sep.tolist() == [[100.0, 101.0], [200.0, 201.0]]

@@ -32,7 +32,8 @@ def test_one_line_at_the_first_compilation_only():
 
 
 def test_a_cached_kernel_is_loaded_without_a_compilation(tmp_path):
-    (tmp_path / "kern.py").write_text("import numba\n\n@numba.njit(cache=True)\ndef f(x):\n    return x + 1.0\n")
+    kernel = "import numba\n\n@numba.njit(cache=True)\ndef f(x):\n    return x + 1.0\n"
+    (tmp_path / "kern.py").write_text(kernel)
     script = textwrap.dedent("""
         import io, kern
         from simbase.compile_notice import compile_notice
@@ -43,8 +44,8 @@ def test_a_cached_kernel_is_loaded_without_a_compilation(tmp_path):
     """)
     repo = Path(__file__).resolve().parents[1]  # simbase, whether installed or not
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(repo)])}
-    runs = [subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, env=env)
-            for _ in range(2)]
+    runs = [subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
+                           env=env) for _ in range(2)]
     for r in runs:
         assert r.returncode == 0, r.stderr
     first, second = (r.stdout.split(" ", 1) for r in runs)

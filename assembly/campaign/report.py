@@ -231,9 +231,9 @@ def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
             grid = np.full((len(rows_v), len(cols_v)), np.nan)
             for c in cells:
                 x = value(c["variants"][v])
-                grid[rows_v.index(_hashable(c["values"][keys[0]])), cols_v.index(_hashable(c["values"][keys[1]]))] = (
-                    np.nan if x is None else x
-                )
+                i = rows_v.index(_hashable(c["values"][keys[0]]))
+                j = cols_v.index(_hashable(c["values"][keys[1]]))
+                grid[i, j] = np.nan if x is None else x
             finite = grid[np.isfinite(grid)]
             vmin, vmax = fixed_range if fixed_range else (
                 (finite.min(), finite.max()) if finite.size else (0.0, 1.0))
