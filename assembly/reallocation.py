@@ -138,30 +138,13 @@ def reallocate_en_route(
     threshold = max(float(min_gain_m), float(min_gain_fraction) * present)
     what = "largest remaining path" if use_max else "remaining paths"
     new_ids = ids[res.assignment]
+    def kept(reason: str) -> ReallocationDecision:
+        return ReallocationDecision(ac, False, ids, res, present, new, gain, threshold, f"kept: {reason}")
+
     if not res.feasible:
-        return ReallocationDecision(
-            ac,
-            False,
-            ids,
-            res,
-            present,
-            new,
-            gain,
-            threshold,
-            f"kept: the new plan has {len(res.conflicts)} crossing(s) of non-fixed paths",
-        )
+        return kept(f"the new plan has {len(res.conflicts)} crossing(s) of non-fixed paths")
     if not gain > threshold:
-        return ReallocationDecision(
-            ac,
-            False,
-            ids,
-            res,
-            present,
-            new,
-            gain,
-            threshold,
-            f"kept: the {what} would shorten by {gain:.0f} m, not more than the hysteresis {threshold:.0f} m",
-        )
+        return kept(f"the {what} would shorten by {gain:.0f} m, not more than the hysteresis {threshold:.0f} m")
     moves = ", ".join(f"U{a + 1}->M{p + 1}" for a, p in zip(ac, new_ids))
     return ReallocationDecision(
         ac,
