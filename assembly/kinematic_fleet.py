@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aircraft import N_STATE, S, bank_reference
+from simbase.angles import wrap_pi
 from simbase.units import DEG_TO_RAD, G0_MPS2
 
 __all__ = ["KinematicParams", "initial_state", "step"]
@@ -70,7 +71,7 @@ def step(X: np.ndarray, cmd: np.ndarray, hold_s: float, p: KinematicParams = Kin
         X[:, S.x] += dt * V * np.cos(gamma) * np.cos(psi)
         X[:, S.y] += dt * V * np.cos(gamma) * np.sin(psi)
         X[:, S.h] += dt * V * np.sin(gamma)
-        X[:, S.psi] = (psi + dt * G0_MPS2 * np.tan(phi) / V + np.pi) % (2 * np.pi) - np.pi
+        X[:, S.psi] = wrap_pi(psi + dt * G0_MPS2 * np.tan(phi) / V)
         X[:, S.phi] = phi + dphi
         X[:, S.p] = dphi / dt
         X[:, S.theta] = theta + dt * (cmd[:, 2] - theta) / p.tau_theta_s

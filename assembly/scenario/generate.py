@@ -32,6 +32,7 @@ from assembly.consensus import compression_time_s
 from assembly.formation import assembly_points
 from assembly.scenario import Formation, GuidanceParams
 from assembly.shapes import SHAPES, formation_offsets
+from simbase.angles import wrap_pi_scalar
 
 __all__ = ["LAYOUTS", "GeneratorParams", "generate"]
 
@@ -96,7 +97,7 @@ def _separate_starts(rng, layout, m0, pos, yaw, speed, p: GeneratorParams):
         if pair is None:
             return yaw
         j = pair[1]
-        yaw[j] = (_heading(rng, layout, j, n, pos[j, :2], m0) + math.pi) % (2.0 * math.pi) - math.pi
+        yaw[j] = wrap_pi_scalar(_heading(rng, layout, j, n, pos[j, :2], m0))
     raise ValueError(f"generate: could not draw start headings free of conflicts on the {layout!r} layout")
 
 
@@ -126,7 +127,7 @@ def _starts(rng, n, layout, m0, extent_m, p: GeneratorParams):
         cand = np.array([xy[0], xy[1], h])
         if k and np.min(np.linalg.norm(pos[:k] - cand, axis=1)) < MIN_START_SPACING_M:
             continue
-        pos[k], yaw[k] = cand, (head + math.pi) % (2.0 * math.pi) - math.pi
+        pos[k], yaw[k] = cand, wrap_pi_scalar(head)
         k += 1
     if k < n:
         raise ValueError(f"generate: could not place {n} aircraft {MIN_START_SPACING_M:g} m apart on the "
