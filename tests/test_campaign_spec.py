@@ -547,4 +547,4 @@ def test_a_heat_map_over_a_vector_valued_key():
     collision, sep = fig.axes[0].images[0].get_array(), fig.axes[4].images[0].get_array()
     assert collision.tolist() == [[0.0, 0.25], [0.5, 0.75]]
     assert sep.tolist() == [[100.0, 101.0], [200.0, 201.0]]
-    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["[0.0, 0.0, 0.0]", "[0.0, 10.0, 0.0]"]
+    assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == ["[0, 0, 0]", "[0, 10, 0]"]

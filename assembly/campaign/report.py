@@ -244,7 +244,8 @@ def figure_sweep(statistics: Mapping, variants: Sequence[str]) -> Figure:
                     if np.isfinite(grid[i, j]):
                         ax.text(j, i, fmt.format(grid[i, j]), ha="center", va="center", fontsize=8,
                                 color="w" if grid[i, j] < mid else "k")
-            ax.set_xticks(range(len(cols_v)), [_label(x) for x in cols_v])
+            ax.set_xticks(range(len(cols_v)), [_label(x) for x in cols_v],
+                          rotation=20 if max(len(_label(x)) for x in cols_v) > 6 else 0)
             ax.set_yticks(range(len(rows_v)), [_label(x) for x in rows_v])
             ax.set_xlabel(keys[1])
             ax.set_ylabel(keys[0])
@@ -260,7 +261,10 @@ def _hashable(value):
 
 
 def _label(value) -> str:
-    return "[" + ", ".join(_label(v) for v in value) + "]" if isinstance(value, tuple) else str(value)
+    """A tick label: vectors compactly (``[0, 10, 0]``), numbers by ``%g``."""
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_label(v) for v in value) + "]"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _stat(name: str, q: str):
