@@ -539,16 +539,18 @@ class Mission:
     def _eso_rms_error(self) -> dict | None:
         """RMS error of the ESO's w1 estimate against w1 as the observer sees it: the rate-sensor
         disturbance d leaks into it (x1_dot = g (x2_meas - d) + w1), so the target is w1 - g d."""
-        k = len(self._eso_t)
+        # the three columns grow together, but a Ctrl-C can land between their appends: the
+        # samples are those all three hold
+        k = min(len(self._eso_t), len(self._eso_att), len(self._eso_w1_hat))
         if k == 0:
             return None
         d = self.disturbance
-        t = self._eso_t.view()
-        att = self._eso_att.view()
+        t = self._eso_t.view()[:k]
+        att = self._eso_att.view()[:k]
         gx = euler_rate_matrix(att[..., 0].ravel(), att[..., 1].ravel()).reshape(k, self.n, 3, 3)
         sensor = np.stack([d.rate_sensor_rps(tt) for tt in t])  # (k, 3)
         w1 = np.stack([d.w1_rps(tt) for tt in t])[:, None, :] if self.kinematic_w1 else 0.0
-        e = self._eso_w1_hat.view() - (w1 - np.einsum("knij,kj->kni", gx, sensor))
+        e = self._eso_w1_hat.view()[:k] - (w1 - np.einsum("knij,kj->kni", gx, sensor))
         return {"w1_rps": float(np.sqrt(np.mean(e * e)))}
 
     def _topology_events(self, t: float, topo, F: np.ndarray) -> list:

@@ -184,6 +184,10 @@ class Recorder:
         self._log_ij = GrowingArray((2,), np.int16, cap)
         self._log_dw = GrowingArray((2,), float, cap)
         self._log_g1 = GrowingArray((), np.bool_, cap)
+        # Steps and log rows are committed at the end of record_step: a Ctrl-C can land between
+        # its appends, and the record is then what was committed before it.
+        self._steps = 0
+        self._log_rows = 0
         # online separation metrics over the pairs i < j
         self._iu, self._ju = np.triu_indices(n, 1)
         P = self._iu.size
@@ -229,7 +233,10 @@ class Recorder:
                 if np.shape(a) != shape:
                     raise ValueError(f"Recorder.record_step {name}: expected shape {shape}, "
                                      f"got {np.shape(a)}")
-        k = len(self._t)
+        k = self._steps
+        if len(self._t) != k:  # an interrupted step left part of its rows: drop them
+            for a in (self._t, self._phase, self._X, self._u, self._cmd, self._air):
+                a.size = k
         self._t.append(t_s)
         self._phase.append(phase)
         self._X.append(X)
@@ -244,7 +251,7 @@ class Recorder:
         self._log_ij.reserve(m_max)
         self._log_dw.reserve(m_max)
         self._log_g1.reserve(m_max)
-        pos = self._log_k.size
+        pos = self._log_rows
         method = record_pairs_kernel if self.method == "numba" else record_pairs
         new_pos = method(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(weight, dtype=float),
                          np.ascontiguousarray(in_g1, dtype=np.bool_), k, self.z_min_m, self.comm_radius_m,
@@ -253,6 +260,8 @@ class Recorder:
                          self._log_dw.buffer, self._log_g1.buffer, pos)
         for a in (self._log_k, self._log_ij, self._log_dw, self._log_g1):
             a.size = new_pos
+        self._log_rows = new_pos
+        self._steps = k + 1
 
     def event(self, t: float, aircraft: int, event: str, detail: str = "") -> None:
         """Log one event (aircraft 1..N, or 0 for the ground station / fleet)."""
@@ -268,44 +277,48 @@ class Recorder:
                 self.event(e.t, e.aircraft, e.event, e.detail)
 
     # ------------------------------------------------------------------ views
+    def _logged(self, a: GrowingArray) -> np.ndarray:
+        """The committed rows of a topology-log column."""
+        return a.view()[: self._log_rows]
+
     @property
     def n_steps(self) -> int:
-        return len(self._t)
+        return self._steps
 
     @property
     def t_s(self) -> np.ndarray:
         """(T,) time of each recorded step (s); a view, do not modify."""
-        return self._t.view()
+        return self._t.view()[: self._steps]
 
     @property
     def phase(self) -> np.ndarray:
         """(T, N) phase index."""
-        return self._phase.view()
+        return self._phase.view()[: self._steps]
 
     @property
     def X(self) -> np.ndarray:
         """(T, N, 12) fleet state."""
-        return self._X.view()
+        return self._X.view()[: self._steps]
 
     @property
     def controls(self) -> np.ndarray:
         """(T, N, 4) controls."""
-        return self._u.view()
+        return self._u.view()[: self._steps]
 
     @property
     def cmd(self) -> np.ndarray:
         """(T, N, 4) guidance commands."""
-        return self._cmd.view()
+        return self._cmd.view()[: self._steps]
 
     @property
     def air(self) -> np.ndarray:
         """(T, N, 4) [wind north, east, down, ground speed], m/s."""
-        return self._air.view()
+        return self._air.view()[: self._steps]
 
     @property
     def topology_rows(self) -> int:
         """Number of (step, ordered pair) rows in the topology log."""
-        return len(self._log_k)
+        return self._log_rows
 
     @property
     def max_weight(self) -> np.ndarray:
@@ -334,7 +347,7 @@ class Recorder:
         T = self.n_steps
         d = np.empty((T, P))
         w = np.zeros((T, P))
-        kk, ij, dw = self._log_k.view(), self._log_ij.view(), self._log_dw.view()
+        kk, ij, dw = self._logged(self._log_k), self._logged(self._log_ij), self._logged(self._log_dw)
         for p, (i, j) in enumerate(pairs):
             d[:, p] = np.linalg.norm(X[:, i, S.x:S.h + 1] - X[:, j, S.x:S.h + 1], axis=-1)
             rows = ((ij[:, 0] == i) & (ij[:, 1] == j)) | ((ij[:, 0] == j) & (ij[:, 1] == i))
@@ -357,18 +370,19 @@ class Recorder:
         for c, name in enumerate(CMD_NAMES):
             data[name] = self.cmd[:, :, c].reshape(-1)
         for c, name in enumerate(AIR_NAMES):
-            data[name] = self._air.view()[:, :, c].reshape(-1)
+            data[name] = self.air[:, :, c].reshape(-1)
         return pd.DataFrame(data, columns=list(TRAJECTORY_COLUMNS))
 
     def topology_frame(self):
         """``topology.csv`` as a pandas DataFrame (1-based i, j; in_g1 0/1)."""
         import pandas as pd
 
-        ij = self._log_ij.view().astype(np.int64) + 1
-        dw = self._log_dw.view()
-        return pd.DataFrame({"t": self.t_s[self._log_k.view()], "i": ij[:, 0], "j": ij[:, 1],
-                             "distance": dw[:, 0], "weight": dw[:, 1],
-                             "in_g1": self._log_g1.view().astype(np.int8)}, columns=list(TOPOLOGY_COLUMNS))
+        ij = self._logged(self._log_ij).astype(np.int64) + 1
+        dw = self._logged(self._log_dw)
+        g1 = self._logged(self._log_g1).astype(np.int8)
+        return pd.DataFrame({"t": self.t_s[self._logged(self._log_k)], "i": ij[:, 0], "j": ij[:, 1],
+                             "distance": dw[:, 0], "weight": dw[:, 1], "in_g1": g1},
+                            columns=list(TOPOLOGY_COLUMNS))
 
     def events_frame(self):
         """``events.csv`` as a pandas DataFrame."""
@@ -416,7 +430,7 @@ class Recorder:
             return
         Xv, uv, cv = self.X, self.controls, self.cmd
         cols = [Xv[:, :, S[name]] for name in _STATE_ORDER]
-        av = self._air.view()
+        av = self.air
         cols += [uv[:, :, c] for c in range(N_CONTROL)] + [cv[:, :, c] for c in range(N_CMD)]
         cols += [av[:, :, c] for c in range(N_AIR)]
         floats = np.stack(cols, axis=-1).reshape(T * n, -1)  # rows: step-major, aircraft-minor
@@ -434,10 +448,10 @@ class Recorder:
         m = self.topology_rows
         if m == 0:
             return
-        t = self.t_s[self._log_k.view()]
-        ij = self._log_ij.view().astype(np.int64) + 1
-        dw = self._log_dw.view()
-        g = self._log_g1.view().astype(np.int8)
+        t = self.t_s[self._logged(self._log_k)]
+        ij = self._logged(self._log_ij).astype(np.int64) + 1
+        dw = self._logged(self._log_dw)
+        g = self._logged(self._log_g1).astype(np.int8)
         fmt = ",".join([FLOAT_FORMAT, "%d", "%d", FLOAT_FORMAT, FLOAT_FORMAT, "%d"]) + "\n"
         for a in range(0, m, _ROWS_PER_CHUNK):
             b = min(a + _ROWS_PER_CHUNK, m)

@@ -126,3 +126,16 @@ def test_an_unexpected_error_inside_the_run_keeps_the_record_and_says_why(sc, tm
     assert traj.t.max() == pytest.approx(5.0)  # everything up to the failure
     ev = pd.read_csv(tmp_path / "events.csv", keep_default_na=False)
     assert (ev.event == "fault").any()
+
+
+def test_the_eso_error_of_a_step_interrupted_between_its_samples():
+    """Regression: a Ctrl-C between the appends of one ESO sample (time, attitude, estimate)
+    made the ESO error's reshape fail while the interrupted run's summary was written. The
+    error is formed over the samples all three columns hold."""
+    sc = load_scenario("paper")
+    m = Mission(sc, MissionOptions(fdm="analytic", duration_s=sc.outputs.eso_transient_s + 3.0, seed=1,
+                                   plots=False))
+    m.run(None)
+    whole = m._eso_rms_error()
+    m._eso_t.append(99.0)  # the time of a sample whose attitude and estimate never came
+    assert whole is not None and m._eso_rms_error() == whole

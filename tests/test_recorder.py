@@ -325,3 +325,24 @@ def test_recorder_online_metrics_match_the_batch_functions_on_every_pair_and_ste
         assert a["pair"] == b["pair"] and a["first_t_s"] == b["first_t_s"] and a["min_t_s"] == b["min_t_s"]
         assert a["min_distance_m"] == pytest.approx(b["min_distance_m"], rel=1e-12)
         assert a["duration_s"] == pytest.approx(b["duration_s"], rel=1e-12)
+
+
+def test_a_step_interrupted_between_its_appends_leaves_the_committed_record():
+    """Regression: a Ctrl-C landing between the appends of one step left the record's columns
+    with different lengths, and writing the interrupted run's files failed ("cannot reshape").
+    The record is what the last whole step committed, and recording goes on consistently."""
+    rec, data = fake_run(T=6)
+    n = rec.n
+    frame_before = rec.trajectory_frame(PHASES)
+    with pytest.raises(ValueError):  # X of the wrong shape: t and phase are appended, X is not
+        rec.record_step(0.6, data["phase"][0], np.zeros((n + 1, 12)), data["u"][0], data["cmd"][0],
+                        data["w"][0], data["g"][0], check=False)
+    assert rec.n_steps == 6 and rec.t_s.shape == (6,) and rec.X.shape == (6, n, 12)
+    pd.testing.assert_frame_equal(rec.trajectory_frame(PHASES), frame_before)
+    rows = rec.topology_rows
+    rec.record_step(0.6, data["phase"][1], data["X"][1], data["u"][1], data["cmd"][1], data["w"][1],
+                    data["g"][1])
+    assert rec.n_steps == 7 and rec.phase.shape == (7, n) and rec.air.shape == (7, n, 4)
+    assert np.array_equal(rec.t_s, np.r_[data["t"][:6], 0.6])
+    assert np.array_equal(rec.X[6], data["X"][1]) and rec.topology_rows == rows + n * (n - 1)
+    assert len(rec.trajectory_frame(PHASES)) == 7 * n
