@@ -38,7 +38,8 @@ __all__ = [
     "wrap_pi", "laplacian_apply", "angle_laplacian_apply", "reference_speed", "accompany_speed",
     "coordinated_arrival_speed", "coordinated_arrival_speed_kernel", "TrackFrame", "track_frame", "to_track",
     "from_track", "slot_errors", "track_errors", "tight_commands", "tight_commands_kernel", "smoothstep",
-    "compressed_offsets", "compression_time_s", "formation_error", "formation_rms", "speed_spread",
+    "compressed_offsets", "compression_time_s", "formation_error", "formation_rms", "track_formation_rms",
+    "track_formation_rms_kernel", "speed_spread",
     "TRACK_ERROR_FORMS",
 ]
 
@@ -423,12 +424,11 @@ def compressed_offsets(loose: np.ndarray, tight: np.ndarray, t_since_start_s: fl
     """
     if not duration_s > 0:
         raise ValueError(f"compression duration_s = {duration_s!r}; expected > 0 s")
-    w = float(smoothstep(float(t_since_start_s) / float(duration_s)))
-    loose = np.asarray(loose, dtype=float)
-    tight = np.asarray(tight, dtype=float)
+    s = min(max(float(t_since_start_s) / float(duration_s), 0.0), 1.0)  # smoothstep, on a scalar
+    w = s * s * (3.0 - 2.0 * s)
     if w >= 1.0:
-        return tight.copy()
-    return (1.0 - w) * loose + w * tight
+        return np.array(tight, dtype=float)
+    return (1.0 - w) * np.asarray(loose, dtype=float) + w * np.asarray(tight, dtype=float)
 
 
 SMOOTHSTEP_PEAK_SLOPE = 1.5  # max of d/ds (3 s^2 - 2 s^3), at s = 1/2
@@ -478,6 +478,49 @@ def formation_rms(q: np.ndarray, offsets: np.ndarray) -> float:
     xi = np.asarray(q, dtype=float) - (off - off.mean(axis=0))
     e = xi - xi.mean(axis=0)
     return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+
+
+def track_formation_rms(P: np.ndarray, frame: TrackFrame, offsets: np.ndarray, method: str = "numba") -> float:
+    """:func:`formation_rms` of positions P (N, 3) [x north, y east, h up] in the track frame, m.
+
+    ``method="numpy"`` is ``formation_rms(to_track(P, frame), offsets)`` (the reference);
+    ``"numba"`` is :func:`track_formation_rms_kernel`, one pass without the intermediate arrays.
+    """
+    if method == "numba":
+        return float(track_formation_rms_kernel(np.ascontiguousarray(P, dtype=float), frame.origin_m, frame.e_x,
+                                                np.ascontiguousarray(offsets, dtype=float)))
+    if method != "numpy":
+        raise ValueError(f"track_formation_rms method = {method!r}; expected 'numba' or 'numpy'")
+    return formation_rms(to_track(P, frame), offsets)
+
+
+@numba.njit(cache=True)
+def track_formation_rms_kernel(P, origin, e_x, off):
+    """numba twin of :func:`track_formation_rms`."""
+    n = P.shape[0]
+    xi = np.empty((n, 3))
+    mo = np.zeros(3)
+    for i in range(n):
+        for k in range(3):
+            mo[k] += off[i, k]
+    for k in range(3):
+        mo[k] /= n
+    mx = np.zeros(3)
+    for i in range(n):
+        rx, ry = P[i, 0] - origin[0], P[i, 1] - origin[1]
+        xi[i, 0] = rx * e_x[0] + ry * e_x[1] - (off[i, 0] - mo[0])
+        xi[i, 1] = rx * -e_x[1] + ry * e_x[0] - (off[i, 1] - mo[1])
+        xi[i, 2] = P[i, 2] - origin[2] - (off[i, 2] - mo[2])
+        for k in range(3):
+            mx[k] += xi[i, k]
+    for k in range(3):
+        mx[k] /= n
+    s = 0.0
+    for i in range(n):
+        for k in range(3):
+            e = xi[i, k] - mx[k]
+            s += e * e
+    return math.sqrt(s / n)
 
 
 def formation_error(X: np.ndarray, offsets: np.ndarray, track_a, track_b):

@@ -59,7 +59,8 @@ __all__ = ["FleetGuidance", "GuidanceOutput", "right_of_way_force", "blend_field
 
 _PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
 _ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
-_IV, _IH = int(S.V), int(S.h)
+_IV, _IALPHA, _IPHI, _IPSI = int(S.V), int(S.alpha), int(S.phi), int(S.psi)
+_IX, _IH = int(S.x), int(S.h)
 
 
 class GuidanceOutput(NamedTuple):
@@ -357,9 +358,13 @@ class FleetGuidance:
             from aircraft import load_aircraft
 
             self.V_lo, self.V_hi = load_aircraft(scenario.aircraft.model).envelope.speed_range_mps
-        self.standby_speed_mps = np.asarray(scenario.aircraft.speed_mps, dtype=float).copy()
-        self.standby_heading_rad = np.asarray(scenario.aircraft.yaw_rad, dtype=float).copy()
-        self.standby_altitude_m = np.asarray(scenario.aircraft.position_m, dtype=float)[:, 2].copy()
+        # the STANDBY law's speed, heading and altitude: rows of one (3, N) array (the fused step reads it)
+        self._standby = np.stack([np.asarray(scenario.aircraft.speed_mps, dtype=float),
+                                  np.asarray(scenario.aircraft.yaw_rad, dtype=float),
+                                  np.asarray(scenario.aircraft.position_m, dtype=float)[:, 2]])
+        self.standby_speed_mps = self._standby[0]
+        self.standby_heading_rad = self._standby[1]
+        self.standby_altitude_m = self._standby[2]
         self.tracks: pf.FleetTracks | None = None
         self.points_m: np.ndarray | None = None
         self._s_prev: np.ndarray | None = None
@@ -380,6 +385,17 @@ class FleetGuidance:
         self._reform: tuple[float, float, np.ndarray] | None = None  # (t0, duration, offsets at t0)
         self.paths: list | None = None  # each aircraft's path (DubinsPath) and altitude profile (or None)
         self.profiles: list | None = None
+        # the fused command step (assembly.guidance_kernel) on the numba path, with its constants
+        self._command_params = None
+        if method == "numba":
+            from assembly.guidance_kernel import command_step_kernel, pack_command_params
+
+            self._command_params = pack_command_params(self)
+            self._command_step_kernel = command_step_kernel
+        self._all_known = np.ones((self.n, self.n), dtype=np.bool_)
+        self._zeros3 = np.zeros((self.n, 3))
+        self._zeros_n = np.zeros(self.n)
+        self._nan_rows = np.full((3, self.n), np.nan)
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -498,26 +514,47 @@ class FleetGuidance:
         X = np.ascontiguousarray(X, dtype=float)
         A = np.ascontiguousarray(A, dtype=float)
         F = np.zeros((n, 3)) if F is None else np.ascontiguousarray(F, dtype=float)
-        th0 = (X[:, S.alpha] * np.cos(X[:, S.phi]) if theta_trim_rad is None
+        th0 = (X[:, _IALPHA] * np.cos(X[:, _IPHI]) if theta_trim_rad is None
                else np.ascontiguousarray(theta_trim_rad, dtype=float))
-        V, psi = X[:, S.V], X[:, S.psi]
         mach = self.machine
         events: list = []
-        T_star = 0.0
         remaining = self._nan_n
-        bank = head = fpa = V_arr = V_acc = self._nan_n
-        tc = self._zeros4
         have = self.tracks is not None
+        fc = None
         if have:
-            P = np.ascontiguousarray(X[:, S.x:S.h + 1])
-            fc = pf.follow(self.tracks, P, psi, V, self.sc.path_following, self._s_prev, method=method)
+            P = np.ascontiguousarray(X[:, _IX:_IH + 1])
+            fc = pf.follow(self.tracks, P, X[:, _IPSI], X[:, _IV], self.sc.path_following, self._s_prev,
+                           method=method)
             self._s_prev = fc.s_m
             remaining = fc.remaining_m
-            dist = np.linalg.norm(P - self.points_m, axis=1)
-            events += mach.update(t, X, remaining, dist, frame=self.frame)
-            ph = mach.phase
-            n_arr = mach.n_arrived
-            V_h = consensus.reference_speed(n_arr, n if self._all else mach.n_members, self.V_min, self.V_max)
+            dP = P - self.points_m
+            events += mach.update(t, X, remaining, np.sqrt(np.einsum("ij,ij->i", dP, dP)), frame=self.frame)
+        ph = mach.phase
+        n_arr = mach.n_arrived
+        V_h = consensus.reference_speed(n_arr, n if self._all else mach.n_members, self.V_min, self.V_max)
+        V0, step = None, 0.0
+        if self._V_prev is not None and math.isfinite(self.speed_rate_mps2):
+            t0, V0 = self._V_prev
+            step = self.speed_rate_mps2 * max(t - t0, 0.0)
+        if self._command_params is not None and self._all and self.tactical is None:
+            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh, heard,
+                                               V0, step)
+        else:
+            cmd, T_star, res_events = self._commands_piecewise(t, ph, have, n_arr, V_h, fc, remaining, X, A, F,
+                                                               th0, Xh, heard, known, V0, step)
+            events += res_events
+        self._V_prev = (t, cmd[:, 0].copy())
+        return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
+
+    def _commands_piecewise(self, t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh, heard, known, V0,
+                            step):
+        """The commands from the phases, piece by piece (the numpy references, a loss's sub-fleet, the
+        tactical layer): returns (cmd, T_star, the tactical layer's events)."""
+        n, method, gd = self.n, self.method, self.sc.guidance
+        T_star = 0.0
+        bank = head = fpa = V_arr = V_acc = self._nan_n
+        tc = self._zeros4
+        if have:
             bank, head, fpa = fc.bank_rad, fc.heading_rad, fc.flight_path_rad
             phm = ph if self._all else ph[self.members]
             pmin, pmax = int(phm.min()), int(phm.max())
@@ -532,7 +569,8 @@ class FleetGuidance:
                     V_arr = np.maximum(V_arr, V_h)  # Section 3.4: the aircraft behind stay faster
             if pmin <= _ACC and pmax >= _HOLD:
                 V_hat = None if Xh is None else Xh[:, :, S.V]
-                V_acc = consensus.accompany_speed(V, mach.arrived, A, V_h, self.sc.gains.K_V, V_hat)
+                V_acc = consensus.accompany_speed(X[:, S.V], self.machine.arrived, A, V_h, self.sc.gains.K_V,
+                                                  V_hat)
             if pmax >= _TIGHT:
                 if self._all:
                     tc = consensus.tight_commands(X, A, self.desired_offsets(t), self.frame, th0, V_h,
@@ -545,17 +583,13 @@ class FleetGuidance:
                         X[m], A[mm], self.desired_offsets(t)[m], self.frame, th0[m], V_h, self.sc.gains, gd,
                         Xh=None if Xh is None else Xh[mm], heard=None if heard is None else heard[mm],
                         method=method)
-        else:
-            ph = mach.phase
-            V_h = consensus.reference_speed(mach.n_arrived, n if self._all else mach.n_members, self.V_min,
-                                            self.V_max)
         law, Fm = phase_laws(
             ph, have, self.standby_speed_mps, self.standby_heading_rad, self.standby_altitude_m, X,
             self.sc.dubins.max_climb_angle_rad, self.altitude_tau_s, bank, head, fpa, V_arr, V_acc,
             tc, th0, F, gd.accompany_lateral == "wings_level", gd.standby_field, method=method)
+        res_events: list = []
         if self.tactical is not None:
             law, res_events = self._resolve(t, X, Xh, A if known is None else known, law)
-            events += res_events
         # a negative speed command (the tight law's V_c far ahead of the slot) is the slowest
         # speed before the field is added: a negative magnitude would reverse the blended
         # vector's heading and flight-path angle (docs/model.md, the potential field). Positive
@@ -563,14 +597,39 @@ class FleetGuidance:
         V_law = np.where(law[0] < 0.0, self.V_lo, law[0])
         V_b, psi_b, gam_b = blend_field(V_law, law[4], law[2], Fm, self.right_of_way_gain, self.cap_fraction,
                                         method=method)
-        V0, step = None, 0.0
-        if self._V_prev is not None and math.isfinite(self.speed_rate_mps2):
-            t0, V0 = self._V_prev
-            step = self.speed_rate_mps2 * max(t - t0, 0.0)
         cmd = finish_commands(V_b, psi_b, gam_b, Fm, law, th0, self.V_lo, self.V_hi, self.max_flight_path_rad,
                               V0, step, method=method)
-        self._V_prev = (t, cmd[:, 0].copy())
-        return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
+        return cmd, T_star, res_events
+
+    def _commands_fused(self, t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh, heard, V0, step):
+        """:meth:`_commands_piecewise` in one compiled call (:mod:`assembly.guidance_kernel`), for the
+        whole fleet without the tactical layer: returns (cmd, T_star)."""
+        if Xh is None:
+            from assembly.topology import perfect_beliefs
+
+            Xh = perfect_beliefs(X)
+        if heard is None:
+            known = self._all_known
+        else:
+            known = np.array(heard, dtype=np.bool_)
+            np.fill_diagonal(known, True)
+        if have and self.machine.tight_start_s is not None:  # the whole fleet is TIGHT or COMPLETE
+            off = self.desired_offsets(t)
+            oc = np.ascontiguousarray(off - off.mean(axis=0))
+        else:
+            oc = self._zeros3
+        rows = self._nan_rows if fc is None else self._follow_rows(fc)
+        slew = V0 is not None
+        cmd, T_star = self._command_step_kernel(
+            ph, have, n_arr, float(V_h), rows, np.ascontiguousarray(remaining, dtype=float),
+            self.machine.arrived, X, A, np.ascontiguousarray(Xh, dtype=float), known, oc, th0, self._standby, F,
+            slew, V0 if slew else self._zeros_n, float(step), self._command_params)
+        return cmd, float(T_star)
+
+    @staticmethod
+    def _follow_rows(fc) -> np.ndarray:
+        """The follower's (bank, heading, flight path) rows as the fused kernel reads them, (3, N)."""
+        return np.stack([fc.bank_rad, fc.heading_rad, fc.flight_path_rad])
 
     def _resolve(self, t: float, X: np.ndarray, Xh, known: np.ndarray, law: np.ndarray):
         """The tactical layer (:mod:`assembly.avoidance`) on the phase laws: the flight-path angle of

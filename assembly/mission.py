@@ -57,6 +57,8 @@ from simbase.angles import wrap_pi
 
 __all__ = ["MissionOptions", "check_compatible", "Mission", "graph_lambda2"]
 
+_BANK_PITCH = slice(int(S.phi), int(S.phi) + 2)  # [phi, theta] (adjacent columns of S): the ESO error's
+
 
 @dataclass(frozen=True)
 class MissionOptions:
@@ -533,7 +535,7 @@ class Mission:
     def _accumulate_eso_error(self, t: float, X: np.ndarray) -> None:
         """Keep a guidance-rate sample of the ESO's w1 estimate (the error is formed at the end)."""
         self._eso_t.append(t)
-        self._eso_att.append(X[:, [S.phi, S.theta]])
+        self._eso_att.append(X[:, _BANK_PITCH])
         self._eso_w1_hat.append(self.inner.w1_hat)
 
     def _eso_rms_error(self) -> dict | None:
@@ -556,9 +558,9 @@ class Mission:
     def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
         """Links of G2 made and lost (weight crossing ``[outputs] link_event_weight``), field on/off."""
         events = []
-        linked, active = topology.link_state(topo.A2, self.sc.outputs.link_event_weight, F,
-                                             method=self.method)
-        if not np.array_equal(linked, self._links):  # the Python loop only when a link changes
+        linked, active, links_changed, field_changed = topology.link_state(
+            topo.A2, self.sc.outputs.link_event_weight, F, self._links, self._apf_active, method=self.method)
+        if links_changed:  # the Python loop only when a link changes
             changed = np.argwhere(np.triu(linked != self._links, 1))
             for i, j in changed:
                 what = "link_made" if linked[i, j] else "link_lost"
@@ -566,7 +568,7 @@ class Mission:
                                f"U{i + 1}-U{j + 1} G2 weight {max(topo.A2[i, j], topo.A2[j, i]):.3f} "
                                f"at {topo.distances_m[i, j]:.0f} m"))
         self._links = linked
-        if not np.array_equal(active, self._apf_active):
+        if field_changed:
             for i in np.flatnonzero(active != self._apf_active):
                 events.append((t, int(i) + 1, "apf_on" if active[i] else "apf_off",
                                f"|F| = {np.linalg.norm(F[i]):.1f} m/s"))

@@ -204,26 +204,28 @@ class PhaseMachine:
             self._t_prev = t
             Va = self._V_avg if self._all else self._V_avg[self.members]
             spread = float(Va.max() - Va.min())
-        if pmin <= Phase.POINT_ASSEMBLY <= pmax and now.any():
+        any_now = pmin <= _PA <= pmax and bool(now.any())
+        if any_now:
             for i in np.flatnonzero(now):  # Section 3.3: arrival within the radius, or at the path's end
                 self.arrival_time_s[i] = t
                 events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path "
                                                          f"{max(L[i], 0.0):.1f} m, "
                                                          f"{self.n_arrived} of {self.n_members} arrived"))
-        if pmin >= Phase.ACCOMPANYING:
+        if pmin >= _ACC:
             pass  # everyone arrived and already accompanying or beyond: no transition here
         elif all_arrived:  # Section 3.4: all arrived -> the accompanying phase for everyone
-            self._set(t, (ph < Phase.ACCOMPANYING) & self.members, Phase.ACCOMPANYING, events)
-        elif now.any():
+            self._set(t, (ph < _ACC) & self.members, Phase.ACCOMPANYING, events)
+        elif any_now:
             self._set(t, now, Phase.HOLDING, events)
         if events:
             phm = ph if self._all else ph[self.members]
             pmin, pmax = int(phm.min()), int(phm.max())
-        if pmin == pmax == Phase.ACCOMPANYING:
+        if pmin == pmax == _ACC:
             self._settle(t, spread, events)
-        elif pmin == pmax == Phase.TIGHT:
+        elif pmin == pmax == _TIGHT:
             self._completion(t, X, spread, events, frame)
-        self._fleet_events(t, events)
+        if events or pmin > self._fleet_phase:  # pmin: the members' least advanced phase, the fleet's
+            self._fleet_events(t, events)
         return events
 
     def set_members(self, t: float, members: np.ndarray, tight_offsets_m: np.ndarray | None = None,
@@ -285,11 +287,11 @@ class PhaseMachine:
         if frame is None:
             frame = consensus.track_frame(f.track_point_a_m, f.track_point_b_m)
         if self._all:
-            rms = consensus.formation_rms(consensus.to_track(X[:, S.x:S.h + 1], frame), self.tight_offsets_m)
+            rms = consensus.track_formation_rms(X[:, S.x:S.h + 1], frame, self.tight_offsets_m, method=self.method)
         else:
             m = self.members
-            rms = consensus.formation_rms(consensus.to_track(X[m, S.x:S.h + 1], frame),
-                                          self.tight_offsets_m[m])
+            rms = consensus.track_formation_rms(X[m, S.x:S.h + 1], frame, self.tight_offsets_m[m],
+                                                method=self.method)
         t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
         ok = (t - t0 >= self.compression_time_s and rms < self.cfg.complete_position_error_m
               and spread < self.cfg.complete_speed_spread_mps and t >= self.reform_until_s)
@@ -362,3 +364,5 @@ def phase_scan_kernel(ph, d, L, arrival, V, radius, tol):
 
 
 _PA = int(Phase.POINT_ASSEMBLY)
+_ACC = int(Phase.ACCOMPANYING)
+_TIGHT = int(Phase.TIGHT)

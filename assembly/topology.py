@@ -225,40 +225,53 @@ def adjacency_kernel(X, Xh, g1, heard, c0, R, h, variable):
     return A1, A2, A, z
 
 
-def link_state(A2: np.ndarray, threshold: float, F: np.ndarray, method: str = "numba"):
-    """Which G2 links are made and which aircraft feel the potential field.
+def link_state(A2: np.ndarray, threshold: float, F: np.ndarray, linked_prev: np.ndarray,
+               active_prev: np.ndarray, method: str = "numba"):
+    """Which G2 links are made and which aircraft feel the potential field, and whether either
+    changed since the previous step (the link and field events are formed only then).
 
     Parameters
     ----------
     A2 : (N, N) G2 weights
     threshold : float, a link is made above it (either direction)
     F : (N, 3) repulsion, m/s
+    linked_prev : (N, N) bool, ``linked`` of the previous step
+    active_prev : (N,) bool, ``active`` of the previous step
     method : {"numba", "numpy"}
 
     Returns
     -------
-    linked (N, N) bool = (A2 > threshold) | (A2 > threshold).T, active (N,) bool = any(F != 0, axis=1).
+    linked (N, N) bool = (A2 > threshold) | (A2 > threshold).T, active (N,) bool = any(F != 0, axis=1),
+    links_changed bool (linked != linked_prev anywhere), field_changed bool (active != active_prev anywhere).
     """
     if method == "numba":
         return link_state_kernel(np.ascontiguousarray(A2, dtype=float), float(threshold),
-                                 np.ascontiguousarray(F, dtype=float))
+                                 np.ascontiguousarray(F, dtype=float), linked_prev, active_prev)
     if method != "numpy":
         raise ValueError(f"link_state method = {method!r}; expected 'numba' or 'numpy'")
     over = np.asarray(A2) > threshold
-    return over | over.T, np.any(np.asarray(F) != 0.0, axis=1)
+    linked, active = over | over.T, np.any(np.asarray(F) != 0.0, axis=1)
+    return linked, active, not np.array_equal(linked, linked_prev), not np.array_equal(active, active_prev)
 
 
 @numba.njit(cache=True)
-def link_state_kernel(A2, thr, F):
+def link_state_kernel(A2, thr, F, linked_prev, active_prev):
     """numba twin of :func:`link_state`."""
     n = A2.shape[0]
     linked = np.empty((n, n), dtype=np.bool_)
+    links_changed = False
     for i in range(n):
         for j in range(n):
-            linked[i, j] = A2[i, j] > thr or A2[j, i] > thr
+            v = A2[i, j] > thr or A2[j, i] > thr
+            linked[i, j] = v
+            if v != linked_prev[i, j]:
+                links_changed = True
     active = np.zeros(n, dtype=np.bool_)
+    field_changed = False
     for i in range(n):
         for k in range(F.shape[1]):
             if F[i, k] != 0.0:
                 active[i] = True
-    return linked, active
+        if active[i] != active_prev[i]:
+            field_changed = True
+    return linked, active, links_changed, field_changed

@@ -13,9 +13,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from assembly import apf, consensus, dubins, guidance, phases, topology
+from assembly import allocation, apf, consensus, dubins, formation, guidance, phases, topology
+from assembly import kinematic_fleet as kf
 from assembly import path_following as pf
+from assembly.guidance import FleetGuidance
 from assembly.mission import Mission, MissionOptions
+from assembly.phases import Phase
+from assembly.scenario import load_scenario
 
 RTOL, ATOL = 1e-12, 1e-12  # atol for entries that are exactly 0 on one path
 SIZES = pytest.mark.parametrize("n", [1, 2, 5, 9, 100])
@@ -105,8 +109,78 @@ def test_arrival_topology_and_field_kernels_match_their_references(paper, n):
                 Fa, Fb = (apf.repulsive_force(X, ta_.A, sc.apf, Xh=beliefs, method=m)
                           for m in ("numba", "numpy"))
                 assert close(Fa, Fb, rtol=1e-11)  # sums of pair forces up to 1e4 m/s
-        la, lb = (topology.link_state(ta_.A2, 0.5, Fa, method=m) for m in ("numba", "numpy"))
+        prev_links, prev_active = rng.uniform(size=(n, n)) < 0.5, rng.uniform(size=n) < 0.5
+        la, lb = (topology.link_state(ta_.A2, 0.5, Fa, prev_links, prev_active, method=m)
+                  for m in ("numba", "numpy"))
         assert all(np.array_equal(x, y) for x, y in zip(la, lb))
+        # fed back its own result, nothing has changed; one flipped entry is a change
+        for m in ("numba", "numpy"):
+            assert topology.link_state(ta_.A2, 0.5, Fa, la[0], la[1], method=m)[2:] == (False, False)
+            flipped = la[1].copy()
+            flipped[-1] = not flipped[-1]
+            assert topology.link_state(ta_.A2, 0.5, Fa, la[0], flipped, method=m)[2:] == (False, True)
+
+
+@SIZES
+def test_track_formation_rms_kernel_matches_its_reference(paper, n):
+    rng = np.random.default_rng(50 + n)
+    frame = consensus.track_frame([0.0, 0.0, 3000.0], [8000.0, 3000.0, 3400.0])
+    P = rng.normal(size=(n, 3)) * 900.0 + [4000.0, 1500.0, 3200.0]
+    off = rng.normal(size=(n, 3)) * 600.0
+    a, b = (consensus.track_formation_rms(P, frame, off, method=m) for m in ("numba", "numpy"))
+    assert close(a, b)
+    # the error is about the formation's centre: moving the whole fleet changes nothing
+    assert close(consensus.track_formation_rms(P + [250.0, -40.0, 12.0], frame, off), a, rtol=1e-9)
+
+
+# The whole guidance step: the numba path forms the commands in one fused call
+# (assembly.guidance_kernel), the numpy path piece by piece on the references.
+STEP_VARIANTS = {
+    "paper": {},
+    "paper_laws": {"guidance.arrival_speed": "paper", "guidance.accompany_lateral": "wings_level",
+                   "guidance.track_error_form": "formation_centre", "guidance.standby_field": True},
+    "imperfect_beliefs": {},
+}
+
+
+@pytest.mark.parametrize("variant", sorted(STEP_VARIANTS))
+def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase(variant):
+    """A kinematic paper mission (STANDBY to COMPLETE) flown on the numba guidance, with a numpy
+    guidance fed the same states in lockstep: the same events at every step, commands at 1e-12."""
+    sc = load_scenario("paper", STEP_VARIANTS[variant])
+    f = sc.formation
+    pts = formation.assembly_points(f.reference_point_m, f.loose_offsets_m, f.heading_rad)
+    R = dubins.planning_radius_m(sc.dubins.bank_limit_rad, sc.dubins.planning_speed_mps)
+    al = allocation.allocate_paper(sc.aircraft.position_m, sc.aircraft.yaw_rad, pts, f.heading_rad, R,
+                                   sc.dubins.max_climb_angle_rad, fixed=sc.allocation.fixed)
+    gs = {m: FleetGuidance(sc, method=m) for m in ("numba", "numpy")}
+    X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
+    p = kf.KinematicParams(bank_limit_rad=np.radians(35.0))
+    G1, n, rng = sc.g1_matrix(), sc.n, np.random.default_rng(7)
+    seen = set()
+    for k in range(int(600.0 / 0.1)):
+        t = 0.1 * k
+        if k == 10:
+            ev = [g.start_assembly(t, al.paths, al.assignment) for g in gs.values()]
+            assert ev[0] == ev[1]
+        Xh = heard = None
+        if variant == "imperfect_beliefs":
+            Xh = random_beliefs(rng, X)
+            heard = rng.uniform(size=(n, n)) < 0.8
+        topo = topology.adjacency(X, G1, sc.topology, Xh=Xh, heard=heard)
+        F = apf.repulsive_force(X, topo.A, sc.apf, Xh=Xh)
+        out = {m: g.step(t, X, topo.A, F, Xh=Xh, heard=heard) for m, g in gs.items()}
+        a, b = out["numba"], out["numpy"]
+        assert a.events == b.events, t
+        assert close(a.cmd, b.cmd, rtol=1e-12, atol=1e-9), (t, a.cmd - b.cmd)
+        assert close(a.T_star_s, b.T_star_s) and a.V_h_mps == b.V_h_mps and close(a.remaining_m, b.remaining_m)
+        assert np.array_equal(gs["numba"].phase, gs["numpy"].phase)
+        seen.update(int(q) for q in gs["numba"].phase)
+        X = kf.step(X, a.cmd, 0.1, p)
+        if gs["numba"].machine.fleet_phase == Phase.COMPLETE:
+            break
+    if variant != "imperfect_beliefs":  # the noisy beliefs need not settle the formation in 600 s
+        assert seen == {int(q) for q in Phase}, seen
 
 
 @SIZES

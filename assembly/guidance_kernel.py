@@ -1,0 +1,163 @@
+"""The fleet's commands from the phases in one compiled call (the fast path of
+:meth:`assembly.guidance.FleetGuidance.step`).
+
+After the path follower and the phase machine, a guidance step forms each aircraft's
+command by the law of its phase and blends in the potential field (docs/model.md §9):
+
+1. the point-assembly speed: time-coordinated arrival
+   (:func:`assembly.consensus.coordinated_arrival_speed`) or V_h, and at least V_h once
+   someone has arrived;
+2. the accompanying speed V_ig2 = V_h - sum_{j arrived} a_ij K_V (V_i - V_hat_ij)
+   (:func:`assembly.consensus.accompany_speed`);
+3. the tight laws of Section 3.5 (:func:`assembly.consensus.tight_commands`);
+4. the phase laws (:func:`assembly.guidance.phase_laws`), the field's vector sum
+   (:func:`assembly.guidance.blend_field`) and the bounds and speed slew
+   (:func:`assembly.guidance.finish_commands`).
+
+In Python these are about ten array calls of 1-10 µs each, most of it call overhead for a
+5-aircraft fleet. :func:`command_step_kernel` runs all of them in one call on the same
+kernels (``name_kernel`` of each piece), so it computes what the piecewise step computes;
+``tests/test_guidance_equivalence.py`` checks the whole step against the numpy references
+at 1e-12. The scenario's constants go in once, as one vector declared by :data:`COMMAND_PARAMS`.
+
+It serves the fleet while all aircraft are members and the layered method's tactical layer
+is off; the step falls back to the piecewise path otherwise (a loss: the tight laws run on
+the survivors' sub-arrays; the tactical layer: it edits the laws before the field).
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from assembly.consensus import coordinated_arrival_speed_kernel, tight_commands_kernel
+from assembly.guidance import blend_field_kernel, finish_commands_kernel, phase_laws_kernel
+from assembly.phases import Phase
+from simbase.layout import Layout
+
+__all__ = ["COMMAND_PARAMS", "pack_command_params", "command_step_kernel"]
+
+COMMAND_PARAMS = Layout("fleet command parameters", [
+    ("V_min_mps", 1), ("V_max_mps", 1), ("V_plan_mps", 1),  # the arrival law's envelope and V_plan
+    ("coordinated", 1),  # 1: time-coordinated arrival, 0: V_h alone (the paper's)
+    ("K_V", 1), ("K_dd", 1), ("K_y", 1), ("K_psi", 1), ("K_h", 1), ("K_theta", 1), ("K_phi", 1), ("K_x", 1),
+    ("track_error_unit_m", 1), ("formation_centre", 1), ("track_correction_limit_rad", 1),
+    ("heading_deviation_limit_rad", 1), ("pitch_deviation_limit_rad", 1),
+    ("track_origin_m", 3), ("track_e_x", 2), ("track_psi_rad", 1), ("track_theta_rad", 1),
+    ("climb_limit_rad", 1), ("altitude_tau_s", 1), ("wings_level", 1), ("standby_field", 1),
+    ("right_of_way_gain", 1), ("cap_fraction", 1), ("V_lo_mps", 1), ("V_hi_mps", 1),
+    ("max_flight_path_rad", 1),
+])
+_L = COMMAND_PARAMS
+_VMIN, _VMAX, _VPLAN, _COORD = _L.V_min_mps, _L.V_max_mps, _L.V_plan_mps, _L.coordinated
+_KV, _KDD, _KY, _KPSI = _L.K_V, _L.K_dd, _L.K_y, _L.K_psi
+_KH, _KTH, _KPHI, _KX = _L.K_h, _L.K_theta, _L.K_phi, _L.K_x
+_UNIT, _CENTRE, _LIMD = _L.track_error_unit_m, _L.formation_centre, _L.track_correction_limit_rad
+_LIMPSI, _LIMTH = _L.heading_deviation_limit_rad, _L.pitch_deviation_limit_rad
+_ORIGIN, _EX, _PSIL, _THL = _L.track_origin_m, _L.track_e_x, _L.track_psi_rad, _L.track_theta_rad
+_CLIMB, _TAU, _WINGS, _SBF = _L.climb_limit_rad, _L.altitude_tau_s, _L.wings_level, _L.standby_field
+_GAIN, _FRAC, _VLO, _VHI, _MAXFP = (_L.right_of_way_gain, _L.cap_fraction, _L.V_lo_mps, _L.V_hi_mps,
+                                    _L.max_flight_path_rad)
+
+_PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
+_ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
+_IV = 0  # aircraft.state.S.V
+
+
+def pack_command_params(guidance) -> np.ndarray:
+    """The :data:`COMMAND_PARAMS` vector of a :class:`assembly.guidance.FleetGuidance` (its scenario's
+    gains, limits, track frame and choices), float64 (COMMAND_PARAMS.size,)."""
+    sc, gd, g, fr = guidance.sc, guidance.sc.guidance, guidance.sc.gains, guidance.frame
+    p = np.zeros(COMMAND_PARAMS.size)
+    vals = {
+        "V_min_mps": guidance.V_min, "V_max_mps": guidance.V_max, "V_plan_mps": 0.5 * (guidance.V_min + guidance.V_max),
+        "coordinated": gd.arrival_speed == "coordinated", "K_V": g.K_V, "K_dd": g.K_dd, "K_y": g.K_y,
+        "K_psi": g.K_psi, "K_h": g.K_h, "K_theta": g.K_theta, "K_phi": g.K_phi, "K_x": g.K_x,
+        "track_error_unit_m": gd.track_error_unit_m, "formation_centre": gd.track_error_form == "formation_centre",
+        "track_correction_limit_rad": gd.track_correction_limit_rad,
+        "heading_deviation_limit_rad": gd.heading_deviation_limit_rad,
+        "pitch_deviation_limit_rad": gd.pitch_deviation_limit_rad,
+        "track_origin_m": fr.origin_m, "track_e_x": fr.e_x, "track_psi_rad": fr.psi_l_rad,
+        "track_theta_rad": fr.theta_l_rad, "climb_limit_rad": sc.dubins.max_climb_angle_rad,
+        "altitude_tau_s": guidance.altitude_tau_s, "wings_level": gd.accompany_lateral == "wings_level",
+        "standby_field": gd.standby_field, "right_of_way_gain": guidance.right_of_way_gain,
+        "cap_fraction": guidance.cap_fraction, "V_lo_mps": guidance.V_lo, "V_hi_mps": guidance.V_hi,
+        "max_flight_path_rad": guidance.max_flight_path_rad,
+    }
+    for name in COMMAND_PARAMS.names:
+        p[COMMAND_PARAMS.slice(name)] = vals[name]
+    return p
+
+
+@numba.njit(cache=True)
+def command_step_kernel(ph, have, n_arrived, V_h, fc, remaining, arrived, X, A, Xh, known, oc, th0, standby,
+                        F, slew, V0, step, pk):
+    """The commands of one guidance step from the phases: see the module docstring.
+
+    Parameters
+    ----------
+    ph : (N,) int phases (after this step's transitions)
+    have : bool, paths allocated
+    n_arrived : int, aircraft arrived
+    V_h : float, the Section 3.4 reference speed (m/s)
+    fc : (3, N) the path follower's bank (rad), vector-field heading (rad) and flight path (rad)
+    remaining : (N,) remaining path length (m)
+    arrived : (N,) bool
+    X : (N, 12) fleet state; A : (N, N) adjacency; Xh : (N, N, 12) beliefs
+    known : (N, N) bool, the links heard (diagonal True)
+    oc : (N, 3) centred desired offsets (m)
+    th0 : (N,) trim pitch (rad)
+    standby : (3, N) STANDBY speed (m/s), heading (rad), altitude (m)
+    F : (N, 3) repulsion (m/s)
+    slew : bool; V0 : (N,) previous speed command (m/s); step : float, its largest change (m/s)
+    pk : (COMMAND_PARAMS.size,) the scenario's constants
+
+    Returns
+    -------
+    cmd (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd], T_star (s, 0 when nobody is en route)
+    """
+    n = ph.shape[0]
+    pmin, pmax = ph[0], ph[0]
+    for i in range(n):
+        pmin = ph[i] if ph[i] < pmin else pmin
+        pmax = ph[i] if ph[i] > pmax else pmax
+    nan_n = np.full(n, np.nan)
+    V_arr = nan_n
+    V_acc = nan_n
+    T_star = 0.0
+    tc = np.zeros((n, 4))
+    if have:
+        if pmin <= _PA <= pmax:
+            if pk[_COORD] != 0.0:
+                en = np.empty(n, dtype=np.bool_)
+                for i in range(n):
+                    en[i] = ph[i] == _PA
+                V_arr, T_star = coordinated_arrival_speed_kernel(remaining, en, pk[_VMIN], pk[_VMAX],
+                                                                 pk[_VPLAN])
+            else:
+                V_arr = np.full(n, V_h)
+            if n_arrived > 0:
+                for i in range(n):
+                    V_arr[i] = max(V_arr[i], V_h)
+        if pmin <= _ACC and pmax >= _HOLD:
+            V_acc = np.empty(n)
+            for i in range(n):
+                s = 0.0
+                for j in range(n):
+                    if arrived[j]:
+                        s += A[i, j] * (X[i, _IV] - Xh[i, j, _IV])
+                V_acc[i] = V_h - pk[_KV] * s
+        if pmax >= _TIGHT:
+            tc = tight_commands_kernel(X, Xh, A, known, oc, pk[_ORIGIN:_ORIGIN + 3], pk[_EX:_EX + 2], pk[_PSIL],
+                                       pk[_THL], th0, V_h, pk[_KDD], pk[_KY], pk[_KPSI], pk[_KH], pk[_KTH],
+                                       pk[_KPHI], pk[_KX], pk[_KV], pk[_UNIT], pk[_CENTRE] != 0.0, pk[_LIMD],
+                                       pk[_LIMPSI], pk[_LIMTH])
+    law, Fm = phase_laws_kernel(ph, have, standby[0], standby[1], standby[2], X, pk[_CLIMB], pk[_TAU], fc[0],
+                                fc[1], fc[2], V_arr, V_acc, tc, th0, F, pk[_WINGS] != 0.0, pk[_SBF] != 0.0)
+    V_law = np.empty(n)
+    for i in range(n):  # a negative speed command is the slowest speed before the field (guidance.step)
+        V_law[i] = pk[_VLO] if law[0, i] < 0.0 else law[0, i]
+    b = blend_field_kernel(V_law, law[4], law[2], Fm, pk[_GAIN], pk[_FRAC])
+    V_prev = V0 if slew else b[0]
+    cmd = finish_commands_kernel(b[0], b[1], b[2], Fm, law, th0, pk[_VLO], pk[_VHI], pk[_MAXFP], slew, V_prev,
+                                 step)
+    return cmd, T_star
