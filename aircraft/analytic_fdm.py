@@ -21,7 +21,7 @@ composition of the numpy pieces otherwise. The pairs agree to rounding
 from __future__ import annotations
 
 import math
-from typing import Mapping, NamedTuple
+from typing import Mapping
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from aircraft.analytic_fdm_kernel import MIN_SPEED_MPS, STEP_BAD_CONTROLS, STEP_
 from aircraft.analytic_trim import trim
 from aircraft.dynamics import air_state_after_wind_change, body_to_ned, derivatives
 from aircraft.engine import thrust_n as engine_thrust_n
-from aircraft.fdm import FDMError, TrimError
+from aircraft.fdm import FDMError, IntervalRecord, TrimError
 from aircraft.packed_params import pack_params
 from aircraft.params import AircraftParams, load_aircraft
 from aircraft.state import N_CONTROL, N_STATE, RATES, STATE_NAMES, S, check_dt, check_fleet_state
@@ -109,14 +109,6 @@ def fleet_step(X, thrust_n, surfaces_rad, controls, w1_rps, moment_dist_nm, wind
     end = f(X, wind_mps + wind_accel_mps2 * (int(n_steps) * dt_s))
     pqr_dot[...] = end[:, RATES]
     return STEP_OK, int(n_steps)
-
-
-class IntervalRecord(NamedTuple):
-    """What :meth:`AnalyticFleet.fly_interval` reports of its last control step."""
-
-    t_s: float  # time of the last control step (s)
-    X: np.ndarray  # (N, 12) true state at its start
-    w1_hat: np.ndarray  # (N, 3) rad/s, the ESO's w1 estimate after it
 
 
 def fly_interval(fleet, inner_loop, injector, cmd, n_control: int, fdm_per_control: int) -> IntervalRecord:

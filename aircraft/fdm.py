@@ -9,11 +9,20 @@ radians, x north / y east / h up); controls ``(N, 4)`` in ``CONTROL_NAMES`` orde
 """
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FDMError", "TrimError", "FleetFDM", "LinearizableFDM", "IntervalFDM", "make_fdm"]
+__all__ = ["FDMError", "TrimError", "FleetFDM", "LinearizableFDM", "IntervalFDM", "IntervalRecord",
+           "make_fdm"]
+
+
+class IntervalRecord(NamedTuple):
+    """What :meth:`IntervalFDM.fly_interval` reports of its last control step."""
+
+    t_s: float  # time of the last control step (s)
+    X: np.ndarray  # (N, 12) true state at its start
+    w1_hat: np.ndarray  # (N, 3) rad/s, the ESO's w1 estimate after it
 
 
 class FDMError(RuntimeError):
@@ -136,17 +145,18 @@ class LinearizableFDM(FleetFDM, Protocol):
 class IntervalFDM(FleetFDM, Protocol):
     """A :class:`FleetFDM` that can also fly a whole guidance interval in one call.
 
-    Optional extension (the analytic backend has it): a simulation loop that finds
+    Optional extension (both backends have it): a simulation loop that finds
     ``fly_interval`` calls it instead of its control steps; the FDM, the inner loop and the
     injector are left exactly as the control-step loop leaves them.
     """
 
     def fly_interval(self, inner_loop, injector, cmd: np.ndarray, n_control: int, fdm_per_control: int):
         """Fly ``n_control`` control steps of ``fdm_per_control`` FDM steps with ``cmd`` (N, 4)
-        held: per step the Section-4 disturbances of ``injector`` (w1 kinematic), the inner
-        loop on the measured state, the FDM steps. Returns a record with ``t_s`` (the last
-        control step's time), ``X`` (N, 12, the true state at its start) and ``w1_hat``
-        (N, 3, the ESO's w1 estimate after it). Raises :class:`FDMError` as :meth:`step`.
+        held: per step the Section-4 disturbances of ``injector`` (w1 kinematic where the
+        backend ``supports_kinematic_disturbance``, else as the equivalent body moment), the
+        inner loop on the measured state, the FDM steps. Returns an :class:`IntervalRecord`
+        (the last control step's time, the true state at its start, the ESO's w1 estimate
+        after it). Raises :class:`FDMError` as :meth:`step`.
         """
 
 

@@ -33,7 +33,7 @@ import jsbsim
 import numba
 import numpy as np
 
-from aircraft.fdm import FDMError, TrimError
+from aircraft.fdm import FDMError, IntervalRecord, TrimError
 from aircraft.jsbsim_model import (
     CMD_PROPERTY,
     DISTURBANCE_MOMENTS,
@@ -45,6 +45,7 @@ from aircraft.jsbsim_model import (
     disturbance_property,
     surface_limits,
 )
+from aircraft.measured_control import measured_control_step
 from aircraft.state import COL_ALPHA, COL_H, COL_PSI, COL_Y, N_CONTROL, N_STATE, C, S, check_dt
 from simbase.angles import wrap_pi, wrap_pi_scalar
 from simbase.geodesy import LocalFrame
@@ -594,6 +595,10 @@ class JSBSimFleet:
             n_steps = int(n_steps)
         if n_steps < 1:
             raise ValueError(f"n_steps = {n_steps!r}; expected an integer >= 1")
+        self._advance(rows, n_steps)
+
+    def _advance(self, rows: list, n_steps: int) -> None:
+        """:meth:`step` after its checks: ``rows`` the controls as lists of floats."""
         self._write_inputs(rows)
         runs = self._runs
         ramp = self._wind_ramp
@@ -610,6 +615,57 @@ class JSBSimFleet:
         self._tick += n_steps
         self._read_state()
         self._check(self.time_s)
+
+    def fly_interval(self, inner_loop, injector, cmd: np.ndarray, n_control: int,
+                     fdm_per_control: int) -> IntervalRecord:
+        """Fly ``n_control`` control steps of ``fdm_per_control`` FDM steps each with ``cmd`` held.
+
+        Each control step at t = tick dt: the Section-4 disturbances of ``injector`` (the
+        rate-sensor error on the measured p, q, r; w1 as its equivalent body moment, written with
+        the step's commands: JSBSim has no kinematic disturbance), ``inner_loop.update`` on the
+        measured state (both in one call, :func:`aircraft.measured_control.measured_control_step`)
+        and :meth:`step` with its controls. This is the mission's step-by-step control loop
+        without the Python between its calls; the fleet, the inner loop and the injector are
+        left as that loop leaves them, and a failing step raises what :meth:`step` raises.
+
+        Parameters
+        ----------
+        inner_loop : InnerLoop (reset, N aircraft)
+        injector : DisturbanceInjector (N aircraft)
+        cmd : (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd]; not checked: the caller's guidance makes it
+        n_control, fdm_per_control : int >= 1
+
+        Returns
+        -------
+        IntervalRecord of the last control step: its time, the true state at its start and the
+        ESO's w1 estimate after it.
+        """
+        n_control, fdm_per_control = int(n_control), int(fdm_per_control)
+        if n_control < 1 or fdm_per_control < 1:
+            raise ValueError(f"fly_interval n_control = {n_control}, fdm_per_control = {fdm_per_control}; "
+                             "expected integers >= 1")
+        if inner_loop.n != self.n or injector.n != self.n:
+            raise ValueError(f"fly_interval: inner loop for {inner_loop.n} and injector for {injector.n} "
+                             f"aircraft; this fleet has {self.n}")
+        if not self._trimmed:
+            raise FDMError("JSBSimFleet.fly_interval called before reset() (or after a failure)")
+        cmd = np.ascontiguousarray(cmd, dtype=float)
+        X_meas = np.empty((self.n, N_STATE))
+        U = np.empty((self.n, N_CONTROL))
+        X_last = self._X
+        t = self.time_s
+        for _ in range(n_control):
+            t = self.time_s
+            X_last = self._X.copy()  # the state at the step's start (the reads refill self._X)
+            measured_control_step(inner_loop, injector, t, X_last, cmd, X_meas, U)
+            self._moment_rows = injector.moment_nm.tolist()
+            self._moment_pending = True
+            rows = U.tolist()
+            if not math.isfinite(sum(map(sum, rows))):
+                i, j = np.argwhere(~np.isfinite(U))[0]
+                raise ValueError(f"controls: aircraft {i + 1} column {j} is {U[i, j]!r}; expected finite")
+            self._advance(rows, fdm_per_control)
+        return IntervalRecord(t, X_last, inner_loop.w1_hat)
 
     def _write_inputs(self, rows: list) -> None:
         """One batched write: the four commands of every instance (``rows``, U.tolist(); the

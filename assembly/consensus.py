@@ -480,15 +480,16 @@ def formation_rms(q: np.ndarray, offsets: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
 
 
-def track_formation_rms(P: np.ndarray, frame: TrackFrame, offsets: np.ndarray, method: str = "numba") -> float:
+def track_formation_rms(P: np.ndarray, frame: TrackFrame, offsets: np.ndarray,
+                        method: str = "numba") -> float:
     """:func:`formation_rms` of positions P (N, 3) [x north, y east, h up] in the track frame, m.
 
     ``method="numpy"`` is ``formation_rms(to_track(P, frame), offsets)`` (the reference);
     ``"numba"`` is :func:`track_formation_rms_kernel`, one pass without the intermediate arrays.
     """
     if method == "numba":
-        return float(track_formation_rms_kernel(np.ascontiguousarray(P, dtype=float), frame.origin_m, frame.e_x,
-                                                np.ascontiguousarray(offsets, dtype=float)))
+        return float(track_formation_rms_kernel(np.ascontiguousarray(P, dtype=float), frame.origin_m,
+                                                frame.e_x, np.ascontiguousarray(offsets, dtype=float)))
     if method != "numpy":
         raise ValueError(f"track_formation_rms method = {method!r}; expected 'numba' or 'numpy'")
     return formation_rms(to_track(P, frame), offsets)

@@ -395,7 +395,6 @@ class FleetGuidance:
         self._all_known = np.ones((self.n, self.n), dtype=np.bool_)
         self._zeros3 = np.zeros((self.n, 3))
         self._zeros_n = np.zeros(self.n)
-        self._nan_rows = np.full((3, self.n), np.nan)
 
     # ------------------------------------------------------------------ set-up
     @property
@@ -510,7 +509,7 @@ class FleetGuidance:
         -------
         GuidanceOutput
         """
-        n, method, gd = self.n, self.method, self.sc.guidance
+        n, method = self.n, self.method
         X = np.ascontiguousarray(X, dtype=float)
         A = np.ascontiguousarray(A, dtype=float)
         F = np.zeros((n, 3)) if F is None else np.ascontiguousarray(F, dtype=float)
@@ -537,11 +536,11 @@ class FleetGuidance:
             t0, V0 = self._V_prev
             step = self.speed_rate_mps2 * max(t - t0, 0.0)
         if self._command_params is not None and self._all and self.tactical is None:
-            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh, heard,
-                                               V0, step)
+            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh,
+                                               heard, V0, step)
         else:
-            cmd, T_star, res_events = self._commands_piecewise(t, ph, have, n_arr, V_h, fc, remaining, X, A, F,
-                                                               th0, Xh, heard, known, V0, step)
+            cmd, T_star, res_events = self._commands_piecewise(t, ph, have, n_arr, V_h, fc, remaining, X, A,
+                                                               F, th0, Xh, heard, known, V0, step)
             events += res_events
         self._V_prev = (t, cmd[:, 0].copy())
         return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
@@ -618,18 +617,14 @@ class FleetGuidance:
             oc = np.ascontiguousarray(off - off.mean(axis=0))
         else:
             oc = self._zeros3
-        rows = self._nan_rows if fc is None else self._follow_rows(fc)
+        nan = self._nan_n
+        bank, head, fpa = (nan, nan, nan) if fc is None else (fc.bank_rad, fc.heading_rad, fc.flight_path_rad)
         slew = V0 is not None
         cmd, T_star = self._command_step_kernel(
-            ph, have, n_arr, float(V_h), rows, np.ascontiguousarray(remaining, dtype=float),
-            self.machine.arrived, X, A, np.ascontiguousarray(Xh, dtype=float), known, oc, th0, self._standby, F,
-            slew, V0 if slew else self._zeros_n, float(step), self._command_params)
+            ph, have, n_arr, float(V_h), bank, head, fpa, np.ascontiguousarray(remaining, dtype=float),
+            self.machine.arrived, X, A, np.ascontiguousarray(Xh, dtype=float), known, oc, th0, self._standby,
+            F, slew, V0 if slew else self._zeros_n, float(step), self._command_params)
         return cmd, float(T_star)
-
-    @staticmethod
-    def _follow_rows(fc) -> np.ndarray:
-        """The follower's (bank, heading, flight path) rows as the fused kernel reads them, (3, N)."""
-        return np.stack([fc.bank_rad, fc.heading_rad, fc.flight_path_rad])
 
     def _resolve(self, t: float, X: np.ndarray, Xh, known: np.ndarray, law: np.ndarray):
         """The tactical layer (:mod:`assembly.avoidance`) on the phase laws: the flight-path angle of

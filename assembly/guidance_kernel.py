@@ -69,10 +69,12 @@ def pack_command_params(guidance) -> np.ndarray:
     sc, gd, g, fr = guidance.sc, guidance.sc.guidance, guidance.sc.gains, guidance.frame
     p = np.zeros(COMMAND_PARAMS.size)
     vals = {
-        "V_min_mps": guidance.V_min, "V_max_mps": guidance.V_max, "V_plan_mps": 0.5 * (guidance.V_min + guidance.V_max),
+        "V_min_mps": guidance.V_min, "V_max_mps": guidance.V_max,
+        "V_plan_mps": 0.5 * (guidance.V_min + guidance.V_max),
         "coordinated": gd.arrival_speed == "coordinated", "K_V": g.K_V, "K_dd": g.K_dd, "K_y": g.K_y,
         "K_psi": g.K_psi, "K_h": g.K_h, "K_theta": g.K_theta, "K_phi": g.K_phi, "K_x": g.K_x,
-        "track_error_unit_m": gd.track_error_unit_m, "formation_centre": gd.track_error_form == "formation_centre",
+        "track_error_unit_m": gd.track_error_unit_m,
+        "formation_centre": gd.track_error_form == "formation_centre",
         "track_correction_limit_rad": gd.track_correction_limit_rad,
         "heading_deviation_limit_rad": gd.heading_deviation_limit_rad,
         "pitch_deviation_limit_rad": gd.pitch_deviation_limit_rad,
@@ -89,8 +91,8 @@ def pack_command_params(guidance) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def command_step_kernel(ph, have, n_arrived, V_h, fc, remaining, arrived, X, A, Xh, known, oc, th0, standby,
-                        F, slew, V0, step, pk):
+def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, arrived, X, A, Xh, known, oc,
+                        th0, standby, F, slew, V0, step, pk):
     """The commands of one guidance step from the phases: see the module docstring.
 
     Parameters
@@ -99,16 +101,20 @@ def command_step_kernel(ph, have, n_arrived, V_h, fc, remaining, arrived, X, A, 
     have : bool, paths allocated
     n_arrived : int, aircraft arrived
     V_h : float, the Section 3.4 reference speed (m/s)
-    fc : (3, N) the path follower's bank (rad), vector-field heading (rad) and flight path (rad)
+    bank, head, fpa : (N,) the path follower's bank (rad), vector-field heading (rad) and flight path (rad)
     remaining : (N,) remaining path length (m)
     arrived : (N,) bool
-    X : (N, 12) fleet state; A : (N, N) adjacency; Xh : (N, N, 12) beliefs
+    X : (N, 12) fleet state
+    A : (N, N) adjacency
+    Xh : (N, N, 12) beliefs
     known : (N, N) bool, the links heard (diagonal True)
     oc : (N, 3) centred desired offsets (m)
     th0 : (N,) trim pitch (rad)
     standby : (3, N) STANDBY speed (m/s), heading (rad), altitude (m)
     F : (N, 3) repulsion (m/s)
-    slew : bool; V0 : (N,) previous speed command (m/s); step : float, its largest change (m/s)
+    slew : bool, slew the speed command
+    V0 : (N,) previous speed command (m/s)
+    step : float, the speed command's largest change (m/s)
     pk : (COMMAND_PARAMS.size,) the scenario's constants
 
     Returns
@@ -147,12 +153,12 @@ def command_step_kernel(ph, have, n_arrived, V_h, fc, remaining, arrived, X, A, 
                         s += A[i, j] * (X[i, _IV] - Xh[i, j, _IV])
                 V_acc[i] = V_h - pk[_KV] * s
         if pmax >= _TIGHT:
-            tc = tight_commands_kernel(X, Xh, A, known, oc, pk[_ORIGIN:_ORIGIN + 3], pk[_EX:_EX + 2], pk[_PSIL],
-                                       pk[_THL], th0, V_h, pk[_KDD], pk[_KY], pk[_KPSI], pk[_KH], pk[_KTH],
-                                       pk[_KPHI], pk[_KX], pk[_KV], pk[_UNIT], pk[_CENTRE] != 0.0, pk[_LIMD],
-                                       pk[_LIMPSI], pk[_LIMTH])
-    law, Fm = phase_laws_kernel(ph, have, standby[0], standby[1], standby[2], X, pk[_CLIMB], pk[_TAU], fc[0],
-                                fc[1], fc[2], V_arr, V_acc, tc, th0, F, pk[_WINGS] != 0.0, pk[_SBF] != 0.0)
+            tc = tight_commands_kernel(X, Xh, A, known, oc, pk[_ORIGIN:_ORIGIN + 3], pk[_EX:_EX + 2],
+                                       pk[_PSIL], pk[_THL], th0, V_h, pk[_KDD], pk[_KY], pk[_KPSI], pk[_KH],
+                                       pk[_KTH], pk[_KPHI], pk[_KX], pk[_KV], pk[_UNIT], pk[_CENTRE] != 0.0,
+                                       pk[_LIMD], pk[_LIMPSI], pk[_LIMTH])
+    law, Fm = phase_laws_kernel(ph, have, standby[0], standby[1], standby[2], X, pk[_CLIMB], pk[_TAU], bank,
+                                head, fpa, V_arr, V_acc, tc, th0, F, pk[_WINGS] != 0.0, pk[_SBF] != 0.0)
     V_law = np.empty(n)
     for i in range(n):  # a negative speed command is the slowest speed before the field (guidance.step)
         V_law[i] = pk[_VLO] if law[0, i] < 0.0 else law[0, i]

@@ -53,6 +53,7 @@ from assembly.phases import Phase
 from assembly.recorder import GrowingArray, Recorder
 from assembly.scenario import MAX_DURATION_S, Scenario
 from assembly.stretch import stretch_paths
+from assembly.topology_field import pack_field_params, topology_and_field
 from simbase.angles import wrap_pi
 
 __all__ = ["MissionOptions", "check_compatible", "Mission", "graph_lambda2"]
@@ -171,6 +172,12 @@ class Mission:
         self.g1 = sc.g1_matrix()
         self._g1_mask = self.g1 != 0
         self.variable = options.topology == "variable"
+        self._heard_all = np.ones((self.n, self.n), dtype=bool)  # a perfect network: every link heard
+        # topology, field and link state in one call where the field acts on what the aircraft are told
+        self._field_params = None
+        if sc.comms.field_information != "sensed":
+            self._field_params = pack_field_params(sc.topology, sc.apf, self.variable,
+                                                   sc.outputs.link_event_weight)
         self.recorder = Recorder(n, z_min_m=sc.apf.z_min_m, comm_radius_m=sc.topology.comm_radius_m,
                                  topology_log=sc.outputs.topology_log)
         self.allocation = None
@@ -406,13 +413,20 @@ class Mission:
                                                   self._air_now())
             self.recorder.record_step(t, ph, Xr, u, cr, A, in_g1, air=air, check=False)
         else:
-            topo = topology.adjacency(X, self.g1, self.sc.topology, variable=self.variable, Xh=Xh,
-                                      heard=heard, method=self.method)
+            if self._field_params is not None:  # the field from what the aircraft are told: one call
+                tf = topology_and_field(X, Xh, self._g1_mask, self._heard_all if heard is None else heard,
+                                        self._field_params, self._links, self._apf_active, self.sc.topology,
+                                        self.sc.apf, method=self.method)
+                topo, F = tf.topo, tf.F
+                link_state = (tf.linked, tf.active, tf.links_changed, tf.field_changed)
+            else:
+                topo = topology.adjacency(X, self.g1, self.sc.topology, variable=self.variable, Xh=Xh,
+                                          heard=heard, method=self.method)
+                F, link_state = self._repulsion(X, Xh, topo), None
             A = topo.A
-            F = self._repulsion(X, Xh, topo)
             out = self.guidance.step(t, X, A, F, theta_trim_rad=self.theta_trim, Xh=Xh, heard=heard)
             events += out.events
-            events += self._topology_events(t, topo, F)
+            events += self._topology_events(t, topo, F, link_state)
             if self.loss is not None:
                 self.loss.note_commands(out.cmd)
             cmd = self._air_relative(out.cmd)
@@ -424,9 +438,11 @@ class Mission:
         self.recorder.events_from(events)
         fly = getattr(self.fdm, "fly_interval", None)
         engine_out = self.loss is not None and bool(self.loss.engine_out.any())
-        if fly is not None and self.kinematic_w1 and self.wind is None and not engine_out:
-            # The whole interval in one call (the analytic backend): the same control steps as
-            # _control_step's, the FDM, inner loop and injector left as that loop leaves them.
+        if fly is not None and self.wind is None and not engine_out:
+            # The whole interval in one call (IntervalFDM): the same control steps as
+            # _control_step's, the FDM, inner loop and injector left as that loop leaves them
+            # (w1 kinematic on the analytic backend; on JSBSim the equivalent moment, which is
+            # zero when w1 is off, where _control_step writes none).
             # With the project's wind the loop below runs instead: the wind field is sampled at
             # every control step (_step_wind), which the fused call does not do; after an engine
             # failure too: its throttle is overridden at every control step (LossResponse.controls).
@@ -555,11 +571,16 @@ class Mission:
         e = self._eso_w1_hat.view()[:k] - (w1 - np.einsum("knij,kj->kni", gx, sensor))
         return {"w1_rps": float(np.sqrt(np.mean(e * e)))}
 
-    def _topology_events(self, t: float, topo, F: np.ndarray) -> list:
-        """Links of G2 made and lost (weight crossing ``[outputs] link_event_weight``), field on/off."""
+    def _topology_events(self, t: float, topo, F: np.ndarray, link_state=None) -> list:
+        """Links of G2 made and lost (weight crossing ``[outputs] link_event_weight``), field on/off;
+        ``link_state``: this step's (linked, active, links_changed, field_changed) of
+        :func:`assembly.topology.link_state` if already formed
+        (:func:`assembly.topology_field.topology_and_field`)."""
         events = []
-        linked, active, links_changed, field_changed = topology.link_state(
-            topo.A2, self.sc.outputs.link_event_weight, F, self._links, self._apf_active, method=self.method)
+        if link_state is None:
+            link_state = topology.link_state(topo.A2, self.sc.outputs.link_event_weight, F, self._links,
+                                             self._apf_active, method=self.method)
+        linked, active, links_changed, field_changed = link_state
         if links_changed:  # the Python loop only when a link changes
             changed = np.argwhere(np.triu(linked != self._links, 1))
             for i, j in changed:

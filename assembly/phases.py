@@ -287,7 +287,8 @@ class PhaseMachine:
         if frame is None:
             frame = consensus.track_frame(f.track_point_a_m, f.track_point_b_m)
         if self._all:
-            rms = consensus.track_formation_rms(X[:, S.x:S.h + 1], frame, self.tight_offsets_m, method=self.method)
+            rms = consensus.track_formation_rms(X[:, S.x:S.h + 1], frame, self.tight_offsets_m,
+                                                method=self.method)
         else:
             m = self.members
             rms = consensus.track_formation_rms(X[m, S.x:S.h + 1], frame, self.tight_offsets_m[m],

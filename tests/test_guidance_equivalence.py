@@ -16,6 +16,7 @@ import pytest
 from assembly import allocation, apf, consensus, dubins, formation, guidance, phases, topology
 from assembly import kinematic_fleet as kf
 from assembly import path_following as pf
+from assembly import topology_field as tfm
 from assembly.guidance import FleetGuidance
 from assembly.mission import Mission, MissionOptions
 from assembly.phases import Phase
@@ -122,6 +123,33 @@ def test_arrival_topology_and_field_kernels_match_their_references(paper, n):
 
 
 @SIZES
+def test_topology_and_field_in_one_call_matches_the_three_references(paper, n):
+    """adjacency + repulsion (mask A) + link state fused: equal to the three numpy references, and the
+    same as calling the three numba kernels one by one (the mission's piecewise path)."""
+    sc = paper
+    rng = np.random.default_rng(70 + n)
+    X = random_fleet(rng, n, spread_m=700.0)
+    g1 = rng.uniform(size=(n, n)) < 0.3
+    prev_links, prev_active = rng.uniform(size=(n, n)) < 0.5, rng.uniform(size=n) < 0.5
+    for variable in (True, False):
+        pk = tfm.pack_field_params(sc.topology, sc.apf, variable, 0.5)
+        for Xh, heard in ((topology.perfect_beliefs(X), np.ones((n, n), dtype=bool)),
+                          (random_beliefs(rng, X), rng.uniform(size=(n, n)) < 0.9)):
+            a, b = (tfm.topology_and_field(X, Xh, g1, heard, pk, prev_links, prev_active, sc.topology, sc.apf,
+                                           method=m) for m in ("numba", "numpy"))
+            for k in ("A1", "A2", "A", "distances_m"):
+                assert close(getattr(a.topo, k), getattr(b.topo, k)), k
+            assert close(a.F, b.F, rtol=1e-11)  # sums of pair forces up to 1e4 m/s
+            assert np.array_equal(a.linked, b.linked) and np.array_equal(a.active, b.active)
+            assert (a.links_changed, a.field_changed) == (b.links_changed, b.field_changed)
+            topo = topology.adjacency(X, g1, sc.topology, variable, Xh=Xh, heard=heard)
+            F = apf.repulsive_force(X, topo.A, sc.apf, Xh=Xh)
+            assert np.array_equal(topo.A, a.topo.A) and np.array_equal(F, a.F)
+        if n > 1 and variable:
+            assert np.any(a.topo.A2 > 0) and np.any(a.F != 0)  # the draw exercises G2 and the field
+
+
+@SIZES
 def test_track_formation_rms_kernel_matches_its_reference(paper, n):
     rng = np.random.default_rng(50 + n)
     frame = consensus.track_frame([0.0, 0.0, 3000.0], [8000.0, 3000.0, 3400.0])
@@ -173,7 +201,8 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
         a, b = out["numba"], out["numpy"]
         assert a.events == b.events, t
         assert close(a.cmd, b.cmd, rtol=1e-12, atol=1e-9), (t, a.cmd - b.cmd)
-        assert close(a.T_star_s, b.T_star_s) and a.V_h_mps == b.V_h_mps and close(a.remaining_m, b.remaining_m)
+        assert close(a.T_star_s, b.T_star_s) and a.V_h_mps == b.V_h_mps
+        assert close(a.remaining_m, b.remaining_m)
         assert np.array_equal(gs["numba"].phase, gs["numpy"].phase)
         seen.update(int(q) for q in gs["numba"].phase)
         X = kf.step(X, a.cmd, 0.1, p)

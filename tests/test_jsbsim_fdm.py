@@ -273,3 +273,77 @@ def test_state_from_raw_kernel_equals_numpy():
         assert np.all(np.abs(X_np[ok, S.psi] - psi_prev[ok]) <= np.pi + 1e-12)
         lon = (X_np[:, S.y] - offset[S.y]) / gain[S.y]
         assert np.all(np.abs(lon[ok] - lon0) < 0.01)  # wrapped about lon0
+
+
+# --------------------------------------------------------------------------- fly_interval
+def _interval_setup(cache, n=3, method="numba"):
+    """A trimmed JSBSim fleet with its inner loop and disturbance injector, as the mission builds them."""
+    from aircraft.disturbance import DisturbanceConfig
+    from aircraft.disturbance_kernel import DisturbanceInjector
+    from aircraft.inner_loop import InnerLoop, InnerLoopGains
+    from aircraft.params import load_aircraft
+
+    params = load_aircraft()
+    fleet = JSBSimFleet(n, aero_scale=1.5, cache_dir=cache)
+    U0 = fleet.reset(np.array([150.0, 145.0, 158.0])[:n], 3000.0, np.linspace(-0.4, 0.4, n),
+                     600.0 * np.arange(n), 0.0)
+    cfg = DisturbanceConfig()
+    inner = InnerLoop(n, params, 3 * fleet.dt_s, gains=InnerLoopGains(), method=method)
+    Xm = fleet.state()
+    Xm[:, S.p:S.r + 1] += cfg.rate_sensor_rps(0.0)
+    inner.reset(Xm, U0)
+    return fleet, inner, DisturbanceInjector(cfg, params.inertia_kgm2, n, method=method)
+
+
+def _interval_commands(k, n=3):
+    c = np.empty((n, 4))
+    c[:, 0] = 150.0 + 10.0 * np.sin(0.1 * k + np.arange(n))
+    c[:, 1] = 0.3 * np.sin(0.05 * k + np.arange(n))
+    c[:, 2] = 0.03
+    c[:, 3] = np.where(np.arange(n) == 0, 0.2, np.nan)
+    return c
+
+
+def test_fly_interval_flies_the_missions_control_loop_bit_for_bit(cache):
+    """fly_interval (the injection and the inner loop in one call per control step, w1 as the body
+    moment) against the mission's step-by-step control loop on a twin fleet: the same bits in the
+    fleet, the inner loop and the injector after 20 guidance intervals, and the same record."""
+    from aircraft.fdm import IntervalFDM
+
+    a, b = _interval_setup(cache), _interval_setup(cache)
+    assert isinstance(a[0], IntervalFDM)
+    for k in range(20):
+        cmd = _interval_commands(k)
+        rec = a[0].fly_interval(a[1], a[2], cmd, 4, 3)
+        fleet, inner, inj = b
+        for _ in range(4):  # assembly.mission.Mission._control_step
+            t = fleet.time_s
+            X = fleet.state()
+            Xm = inj.apply(t, X, check=False)
+            fleet.set_disturbance_moment(inj.moment_nm)
+            fleet.step(inner.update(t, Xm, cmd, check=False), 3)
+        assert rec.t_s == t and np.array_equal(rec.X, X) and np.array_equal(rec.w1_hat, inner.w1_hat)
+    assert a[0].tick == b[0].tick == 20 * 4 * 3
+    assert np.array_equal(a[0].state(), b[0].state())
+    assert np.array_equal(a[0].surfaces_rad(), b[0].surfaces_rad())
+    for name in ("w1_hat", "w2_hat", "x1d", "x2d", "throttle"):
+        assert np.array_equal(getattr(a[1], name), getattr(b[1], name)), name
+    assert np.array_equal(a[2].moment_nm, b[2].moment_nm) and np.any(a[2].moment_nm != 0.0)
+    assert np.ptp(a[0].state()[:, S.phi]) > 0.05  # the commands banked the aircraft
+
+
+def test_measured_control_step_kernel_equals_its_numpy_composition(cache):
+    """The injection + inner loop kernel against injector.apply + inner_loop.update on numpy, 1e-12."""
+    from aircraft.measured_control import measured_control_step
+
+    fa, ia, ja = _interval_setup(cache, method="numba")
+    _, ib, jb = _interval_setup(cache, method="numpy")
+    X = fa.state()
+    for k in range(5):
+        out = []
+        for inner, inj in ((ia, ja), (ib, jb)):
+            Xm, U = np.empty((3, 12)), np.empty((3, 4))
+            measured_control_step(inner, inj, 0.1 * k, X, _interval_commands(k), Xm, U)
+            out.append((Xm, U, inj.moment_nm.copy(), inner.w1_hat))
+        for got, ref in zip(*out):
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-14)
