@@ -93,21 +93,20 @@ class DisturbanceInjector:
         self.method = method
         self._J = J
         self._c = dist_mod.injection_vector(config)
+        self._J_view, self._c_view = self._J.view(), self._c.view()  # read-only views, made once
+        self._J_view.setflags(write=False)
+        self._c_view.setflags(write=False)
         self.moment_nm = np.zeros((self.n, 3))
 
     @property
     def inertia_kgm2(self) -> np.ndarray:
         """The inertia tensor (3, 3) kg m² of the equivalent moment (read-only view)."""
-        v = self._J.view()
-        v.setflags(write=False)
-        return v
+        return self._J_view
 
     @property
     def vector(self) -> np.ndarray:
         """The :data:`aircraft.disturbance.INJECTION` vector (read-only view)."""
-        v = self._c.view()
-        v.setflags(write=False)
-        return v
+        return self._c_view
 
     def w1_rps(self, t_s: float) -> float:
         """The Section-4 w1 (rad/s, on each Euler-angle rate) at ``t_s``, as the injection uses it."""

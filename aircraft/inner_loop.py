@@ -502,6 +502,9 @@ class InnerLoop:
         self._p = _pack_params(self.gains, params.limits, params.mass_kg, self.dt_s)
         # The nominal model (k = 1) packed once for the model-term and throttle kernels.
         self._pk = pack_params(params, 1.0)
+        self._p_view, self._pk_view = self._p.view(), self._pk.view()  # read-only views, made once
+        self._p_view.setflags(write=False)
+        self._pk_view.setflags(write=False)
         self.eso = eso_mod.ExtendedStateObserver(
             self.n, eta=self.gains.eso_eta, mu=self.gains.eso_mu, delta=self.gains.eso_delta,
             bandwidth_scale=self.gains.eso_bandwidth_scale, method=method)
@@ -628,16 +631,12 @@ class InnerLoop:
     @property
     def packed_gains(self) -> np.ndarray:
         """The kernel parameter vector (:data:`PARAMS` layout), read-only view."""
-        v = self._p.view()
-        v.setflags(write=False)
-        return v
+        return self._p_view
 
     @property
     def packed_model(self) -> np.ndarray:
         """The nominal model packed for the kernels (k = 1), read-only view."""
-        v = self._pk.view()
-        v.setflags(write=False)
-        return v
+        return self._pk_view
 
     @property
     def eso_substeps(self) -> int:

@@ -612,17 +612,14 @@ class FleetGuidance:
         else:
             known = np.array(heard, dtype=np.bool_)
             np.fill_diagonal(known, True)
-        if have and self.machine.tight_start_s is not None:  # the whole fleet is TIGHT or COMPLETE
-            off = self.desired_offsets(t)
-            oc = np.ascontiguousarray(off - off.mean(axis=0))
-        else:
-            oc = self._zeros3
+        tight = have and self.machine.tight_start_s is not None  # the whole fleet is TIGHT or COMPLETE
+        off = np.ascontiguousarray(self.desired_offsets(t), dtype=float) if tight else self._zeros3
         nan = self._nan_n
         bank, head, fpa = (nan, nan, nan) if fc is None else (fc.bank_rad, fc.heading_rad, fc.flight_path_rad)
         slew = V0 is not None
         cmd, T_star = self._command_step_kernel(
             ph, have, n_arr, float(V_h), bank, head, fpa, np.ascontiguousarray(remaining, dtype=float),
-            self.machine.arrived, X, A, np.ascontiguousarray(Xh, dtype=float), known, oc, th0, self._standby,
+            self.machine.arrived, X, A, np.ascontiguousarray(Xh, dtype=float), known, off, th0, self._standby,
             F, slew, V0 if slew else self._zeros_n, float(step), self._command_params)
         return cmd, float(T_star)
 

@@ -91,8 +91,8 @@ def pack_command_params(guidance) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, arrived, X, A, Xh, known, oc,
-                        th0, standby, F, slew, V0, step, pk):
+def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, arrived, X, A, Xh, known,
+                        offsets, th0, standby, F, slew, V0, step, pk):
     """The commands of one guidance step from the phases: see the module docstring.
 
     Parameters
@@ -108,7 +108,7 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, ar
     A : (N, N) adjacency
     Xh : (N, N, 12) beliefs
     known : (N, N) bool, the links heard (diagonal True)
-    oc : (N, 3) centred desired offsets (m)
+    offsets : (N, 3) desired (forward, right, up) offsets (m; read in TIGHT and COMPLETE)
     th0 : (N,) trim pitch (rad)
     standby : (3, N) STANDBY speed (m/s), heading (rad), altitude (m)
     F : (N, 3) repulsion (m/s)
@@ -153,6 +153,14 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, ar
                         s += A[i, j] * (X[i, _IV] - Xh[i, j, _IV])
                 V_acc[i] = V_h - pk[_KV] * s
         if pmax >= _TIGHT:
+            oc = np.empty((n, 3))  # the offsets about their centre
+            for k in range(3):
+                m = 0.0
+                for i in range(n):
+                    m += offsets[i, k]
+                m /= n
+                for i in range(n):
+                    oc[i, k] = offsets[i, k] - m
             tc = tight_commands_kernel(X, Xh, A, known, oc, pk[_ORIGIN:_ORIGIN + 3], pk[_EX:_EX + 2],
                                        pk[_PSIL], pk[_THL], th0, V_h, pk[_KDD], pk[_KY], pk[_KPSI], pk[_KH],
                                        pk[_KTH], pk[_KPHI], pk[_KX], pk[_KV], pk[_UNIT], pk[_CENTRE] != 0.0,

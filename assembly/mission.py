@@ -449,7 +449,7 @@ class Mission:
             rec = fly(self.inner, self.injector, cmd, self.control_per_guidance, self.fdm_per_control)
             self._control_k += self.control_per_guidance
             if rec.t_s >= self.sc.outputs.eso_transient_s:
-                self._accumulate_eso_error(rec.t_s, rec.X)
+                self._accumulate_eso_error(rec.t_s, rec.X, rec.w1_hat)
             return False
         for _ in range(self.control_per_guidance):
             self._control_step(cmd)
@@ -548,11 +548,12 @@ class Mission:
         if t >= self.sc.outputs.eso_transient_s and self._control_k % self.control_per_guidance == 0:
             self._accumulate_eso_error(t, X)
 
-    def _accumulate_eso_error(self, t: float, X: np.ndarray) -> None:
-        """Keep a guidance-rate sample of the ESO's w1 estimate (the error is formed at the end)."""
+    def _accumulate_eso_error(self, t: float, X: np.ndarray, w1_hat: np.ndarray | None = None) -> None:
+        """Keep a guidance-rate sample of the ESO's w1 estimate (the error is formed at the end);
+        ``w1_hat``: the estimate if the caller has it (an IntervalRecord's), else the inner loop's."""
         self._eso_t.append(t)
         self._eso_att.append(X[:, _BANK_PITCH])
-        self._eso_w1_hat.append(self.inner.w1_hat)
+        self._eso_w1_hat.append(self.inner.w1_hat if w1_hat is None else w1_hat)
 
     def _eso_rms_error(self) -> dict | None:
         """RMS error of the ESO's w1 estimate against w1 as the observer sees it: the rate-sensor
