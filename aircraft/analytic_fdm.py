@@ -111,14 +111,16 @@ def fleet_step(X, thrust_n, surfaces_rad, controls, w1_rps, moment_dist_nm, wind
     return STEP_OK, int(n_steps)
 
 
-def fly_interval(fleet, inner_loop, injector, cmd, n_control: int, fdm_per_control: int) -> IntervalRecord:
+def fly_interval(fleet, inner_loop, injector, cmd, n_control: int, fdm_per_control: int,
+                 w1_as_moment: bool = False) -> IntervalRecord:
     """``n_control`` control steps of ``fdm_per_control`` FDM steps each, composed from the
     three objects' own methods: the reference of
     :func:`aircraft.analytic_fdm_kernel.fly_interval_kernel` (and the path of
     :meth:`AnalyticFleet.fly_interval` unless all three are on ``method="numba"``).
 
     Per control step at t = ``fleet.time_s``: ``injector.apply`` (measured state, w1
-    moment), w1(t) as the fleet's kinematic disturbance, ``inner_loop.update`` on the
+    moment), w1(t) as the fleet's kinematic disturbance (or, with ``w1_as_moment``, the
+    injector's equivalent body moment, JSBSim's route), ``inner_loop.update`` on the
     measured state, ``fleet.step`` with its controls. Returns the last step's
     :class:`IntervalRecord`.
     """
@@ -126,7 +128,10 @@ def fly_interval(fleet, inner_loop, injector, cmd, n_control: int, fdm_per_contr
         t = fleet.time_s
         X = fleet.state()
         Xm = injector.apply(t, X, check=False)
-        fleet.set_kinematic_disturbance(np.full((fleet.n, 3), injector.w1_rps(t)))
+        if w1_as_moment:
+            fleet.set_disturbance_moment(injector.moment_nm)
+        else:
+            fleet.set_kinematic_disturbance(np.full((fleet.n, 3), injector.w1_rps(t)))
         U = inner_loop.update(t, Xm, cmd, check=False)
         fleet.step(U, fdm_per_control)
     return IntervalRecord(t, X, inner_loop.w1_hat)
@@ -387,7 +392,9 @@ class AnalyticFleet:
         otherwise the same steps are composed in Python from the three objects' own methods.
         Either way the fleet, the inner loop and the injector are left exactly as the
         step-by-step loop leaves them (so both can be mixed), and a failing step raises the
-        FDMError of :meth:`step` (aircraft, time, cause).
+        FDMError of :meth:`step` (aircraft, time, cause). A fleet whose
+        ``supports_kinematic_disturbance`` is set False takes JSBSim's route: w1 as the
+        injector's body moment (:meth:`set_disturbance_moment`), composed in Python.
 
         Parameters
         ----------
@@ -412,6 +419,9 @@ class AnalyticFleet:
         if abs(inner_loop.dt_s - fdm_per_control * self.dt_s) > 1e-12 * inner_loop.dt_s:
             raise ValueError(f"fly_interval: the inner loop's dt_s = {inner_loop.dt_s!r} s is not "
                              f"fdm_per_control * dt_s = {fdm_per_control * self.dt_s!r} s")
+        if not self.supports_kinematic_disturbance:  # w1 as the body moment (standing in for JSBSim)
+            return fly_interval(self, inner_loop, injector, cmd, n_control, fdm_per_control,
+                                w1_as_moment=True)
         if self.method == inner_loop.method == injector.method == "numba":
             return self._fly_interval_kernel(inner_loop, injector, np.ascontiguousarray(cmd, dtype=float),
                                              n_control, fdm_per_control)

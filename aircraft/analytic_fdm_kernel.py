@@ -61,9 +61,11 @@ def fleet_step_kernel(X, thrust_n, surfaces_rad, controls, w1_rps, moment_dist_n
     steps completed (the failing step is not counted). ``pqr_dot`` (N, 3) gets the
     end-of-step [ṗ, q̇, ṙ] unless a step failed.
     """
+    # end_rates: always True (the caller checks n_steps >= 1), computed rather than a literal
+    # True, for which numba would compile _fleet_steps once more than for fly_interval_kernel's bool
     return _fleet_steps(X, thrust_n, surfaces_rad, controls, w1_rps, moment_dist_nm, wind_mps,
                         wind_accel_mps2, gust_rates_rps, n_steps, dt_s, rate_step_rad, spool_gain, pk,
-                        X_new, pqr_dot, True)
+                        X_new, pqr_dot, n_steps >= 0)
 
 
 @numba.njit(cache=True)

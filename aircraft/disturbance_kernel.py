@@ -91,22 +91,21 @@ class DisturbanceInjector:
             raise ValueError(f"DisturbanceInjector method = {method!r}; expected 'numba' or 'numpy'")
         self.n = int(n)
         self.method = method
-        self._J = J
+        self._J = np.array(J, dtype=float)
         self._c = dist_mod.injection_vector(config)
-        self._J_view, self._c_view = self._J.view(), self._c.view()  # read-only views, made once
-        self._J_view.setflags(write=False)
-        self._c_view.setflags(write=False)
+        for a in (self._J, self._c):  # constant, read-only as every packed vector (one kernel type)
+            a.setflags(write=False)
         self.moment_nm = np.zeros((self.n, 3))
 
     @property
     def inertia_kgm2(self) -> np.ndarray:
-        """The inertia tensor (3, 3) kg m² of the equivalent moment (read-only view)."""
-        return self._J_view
+        """The inertia tensor (3, 3) kg m² of the equivalent moment (read-only)."""
+        return self._J
 
     @property
     def vector(self) -> np.ndarray:
-        """The :data:`aircraft.disturbance.INJECTION` vector (read-only view)."""
-        return self._c_view
+        """The :data:`aircraft.disturbance.INJECTION` vector (read-only)."""
+        return self._c
 
     def w1_rps(self, t_s: float) -> float:
         """The Section-4 w1 (rad/s, on each Euler-angle rate) at ``t_s``, as the injection uses it."""

@@ -502,9 +502,7 @@ class InnerLoop:
         self._p = _pack_params(self.gains, params.limits, params.mass_kg, self.dt_s)
         # The nominal model (k = 1) packed once for the model-term and throttle kernels.
         self._pk = pack_params(params, 1.0)
-        self._p_view, self._pk_view = self._p.view(), self._pk.view()  # read-only views, made once
-        self._p_view.setflags(write=False)
-        self._pk_view.setflags(write=False)
+        self._p.setflags(write=False)  # constant, read-only as the packed model (one kernel type)
         self.eso = eso_mod.ExtendedStateObserver(
             self.n, eta=self.gains.eso_eta, mu=self.gains.eso_mu, delta=self.gains.eso_delta,
             bandwidth_scale=self.gains.eso_bandwidth_scale, method=method)
@@ -630,13 +628,13 @@ class InnerLoop:
 
     @property
     def packed_gains(self) -> np.ndarray:
-        """The kernel parameter vector (:data:`PARAMS` layout), read-only view."""
-        return self._p_view
+        """The kernel parameter vector (:data:`PARAMS` layout), read-only."""
+        return self._p
 
     @property
     def packed_model(self) -> np.ndarray:
-        """The nominal model packed for the kernels (k = 1), read-only view."""
-        return self._pk_view
+        """The nominal model packed for the kernels (k = 1), read-only."""
+        return self._pk
 
     @property
     def eso_substeps(self) -> int:

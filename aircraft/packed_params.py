@@ -140,6 +140,7 @@ def pack_params(params: AircraftParams, scale: float | Mapping[str, float] = 1.0
     pk[L.n_speed], pk[L.off_speed] = e.speed_table_mps.size, offsets[4]
     pk[L.n_altitude], pk[L.off_altitude] = e.altitude_table_m.size, offsets[5]
     pk[L.off_thrust] = offsets[6]
+    pk.setflags(write=False)  # constant; and every kernel then sees one array type (one compilation)
     return pk
 
 

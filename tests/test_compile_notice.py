@@ -51,3 +51,39 @@ def test_a_cached_kernel_is_loaded_without_a_compilation(tmp_path):
     first, second = (r.stdout.split(" ", 1) for r in runs)
     assert int(first[0]) >= 1 and MESSAGE in first[1]  # cold: compiled, and said so
     assert int(second[0]) == 0 and second[1].strip() == "''"  # warm: loaded from __pycache__, silent
+
+
+_SPECIALISATIONS = textwrap.dedent("""
+    import collections, sys
+    from numba.core import event
+    compiled = collections.Counter()
+    class Count(event.Listener):
+        def on_start(self, ev):
+            f = ev.data["dispatcher"].py_func
+            if f.__module__.split(".")[0] in ("aircraft", "assembly", "simbase"):
+                compiled[f"{f.__module__}.{f.__name__}"] += 1
+        def on_end(self, ev):
+            pass
+    event.register("numba:compile", Count())
+    from assembly.mission import Mission, MissionOptions
+    from assembly.scenario import load_scenario
+    sc = load_scenario("paper")
+    Mission(sc, MissionOptions(fdm=sys.argv[1], duration_s=3.0, seed=0, plots=False)).run(None)
+    assert len(compiled) > 20, compiled  # the cache was cold: the mission's kernels were compiled
+    for name, k in sorted(compiled.items()):
+        if k > 1:
+            print(f"{name}: compiled {k} times")
+""")
+
+
+def test_a_first_run_compiles_each_kernel_once(tmp_path):
+    """A mission in a fresh process with an empty numba cache compiles each kernel it calls (and
+    each kernel those call) for one type signature only, on either backend. Regression: read-only
+    and writable packed parameter vectors, and a literal True, once compiled 14 kernels twice."""
+    repo = Path(__file__).resolve().parents[1]
+    for fdm in ("analytic", "jsbsim"):
+        env = {**os.environ, "PYTHONPATH": str(repo), "NUMBA_CACHE_DIR": str(tmp_path / fdm)}
+        r = subprocess.run([sys.executable, "-c", _SPECIALISATIONS, fdm], cwd=repo, capture_output=True,
+                           text=True, env=env, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert r.stdout == "", f"{fdm}:\n{r.stdout}"
