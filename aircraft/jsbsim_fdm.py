@@ -444,6 +444,7 @@ class JSBSimFleet:
         self._flat_state_getters = [g for row in self._get_state for g in row]
         self._get_accel = [[nd.get_double_value for nd in row] for row in nodes(_ACCEL_PROPS)]
         self._get_surf = [[nd.get_double_value for nd in row] for row in nodes(_SURFACE_PROPS)]
+        self._flat_surf_getters = [g for row in self._get_surf for g in row]
         self._get_thrust = [row[0].get_double_value for row in nodes((_THRUST_PROP,))]
         self._set_cmd = [[nd.set_double_value for nd in row] for row in nodes(_CMD_PROPS)]
         self._set_moment = [[nd.set_double_value for nd in row] for row in nodes(_MOMENT_PROPS)]
@@ -753,7 +754,7 @@ class JSBSimFleet:
 
     def surfaces_rad(self) -> np.ndarray:
         """Surface positions after the actuators [elevator, left aileron, rudder], (N, 3) rad."""
-        return np.array([[g() for g in row] for row in self._get_surf])
+        return np.array(list(map(_CALL, self._flat_surf_getters))).reshape(self.n, 3)
 
     def inertia_kgm2(self) -> np.ndarray:
         """Current body-axis inertia tensors (N, 3, 3), kg m² (products of inertia negated)."""

@@ -19,6 +19,7 @@ from assembly import kinematic_fleet as kf
 from assembly.guidance import FleetGuidance
 from assembly.phases import Phase
 from assembly.scenario import AircraftSet, load_scenario
+from assembly.topology_field import pack_field_params, topology_and_field
 
 
 def fleet_scenario(n: int):
@@ -41,9 +42,8 @@ def bench(n: int, reps: int = 200) -> dict:
     paths = [dubins.plan_path(start[i], 0.0, pts[i], 0.0, R, sc.dubins.max_climb_angle_rad) for i in range(n)]
     g.start_assembly(0.0, paths)
     X = kf.initial_state(start, np.zeros(n), np.full(n, 150.0))
-    P = X[:, S.x:S.h + 1]
-    topo = topology.adjacency(P, sc.g1_matrix(), sc.topology)
-    F = apf.repulsive_force(P, topo.A, sc.apf, topo.distances_m)
+    topo = topology.adjacency(X, sc.g1_matrix(), sc.topology)
+    F = apf.repulsive_force(X, topo.A, sc.apf)
     out = {}
     for label in ("point_assembly", "tight"):
         if label == "tight":
@@ -58,7 +58,8 @@ def bench(n: int, reps: int = 200) -> dict:
 
 
 def bench_whole(n: int, reps: int = 200) -> dict:
-    """The mission's whole guidance step: topology + APF + FleetGuidance.step + topology events."""
+    """The mission's whole guidance step over a perfect network, as ``Mission._guidance_step`` makes it:
+    the beliefs, topology + field + link state in one call, FleetGuidance.step, the topology events."""
     from assembly.mission import Mission
     sc, start = fleet_scenario(n)
     m = Mission.__new__(Mission)  # only the state _topology_events needs
@@ -71,7 +72,9 @@ def bench_whole(n: int, reps: int = 200) -> dict:
     g.start_assembly(0.0, [dubins.plan_path(start[i], 0.0, pts[i], 0.0, R, sc.dubins.max_climb_angle_rad)
                            for i in range(n)])
     X = kf.initial_state(start, np.zeros(n), np.full(n, 150.0))
-    G1, th = sc.g1_matrix(), X[:, S.theta].copy()
+    th = X[:, S.theta].copy()
+    g1, heard = sc.g1_matrix() != 0, np.ones((n, n), dtype=bool)
+    pk = pack_field_params(sc.topology, sc.apf, True, sc.outputs.link_event_weight)
     out = {}
     for label in ("point_assembly", "tight"):
         if label == "tight":
@@ -79,11 +82,11 @@ def bench_whole(n: int, reps: int = 200) -> dict:
             g.machine.fleet_phase_start_s[Phase.TIGHT] = 0.0
 
         def one(t):
-            pos = X[:, [S.x, S.y, S.h]]
-            topo = topology.adjacency(pos, G1, sc.topology, check=False)
-            F = apf.repulsive_force(pos, topo.A, sc.apf, distances_m=topo.distances_m)
-            g.step(t, X, topo.A, F, theta_trim_rad=th, check=False)
-            Mission._topology_events(m, t, topo, F)
+            Xh = topology.perfect_beliefs(X)
+            tf = topology_and_field(X, Xh, g1, heard, pk, m._links, m._apf_active)
+            g.step(t, X, tf.topo.A, tf.F, theta_trim_rad=th, Xh=Xh)
+            Mission._topology_events(m, t, tf.topo, tf.F, (tf.linked, tf.active, tf.links_changed,
+                                                            tf.field_changed))
         one(0.1)
         t0 = time.perf_counter()
         for r in range(reps):

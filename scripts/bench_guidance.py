@@ -12,12 +12,14 @@ import time
 
 import numpy as np
 
+from aircraft import S
 from assembly.allocation import PathTable, allocate_optimal, allocate_paper
 from assembly.apf import ApfParams, commands_from_force, repulsive_force
 from assembly.dubins import planning_radius_m, shortest_path
 from assembly.formation import PAPER_LOOSE_OFFSETS_M, PAPER_REFERENCE_POINT_M, assembly_points
 from assembly.path_following import PathFollowerGains, build_tracks, follow
-from assembly.topology import TopologyParams, adjacency
+from assembly.topology import TopologyParams, adjacency, perfect_beliefs
+from assembly.topology_field import pack_field_params, topology_and_field
 
 
 def timeit(fn, repeat: int) -> float:
@@ -36,14 +38,24 @@ def main() -> None:
     rng = np.random.default_rng(0)
     tp, ap = TopologyParams(), ApfParams()
     for n in (5, 100, 200):
-        pos = rng.uniform(-5000, 5000, (n, 3))
-        g1 = np.roll(np.eye(n), 1, axis=0)
+        X = np.zeros((n, 12))
+        X[:, S.V] = 150.0
+        X[:, S.x:S.h + 1] = rng.uniform(-5000, 5000, (n, 3))
+        g1 = np.roll(np.eye(n), 1, axis=0) != 0
+        heard, links = np.ones((n, n), dtype=bool), np.zeros((n, n), dtype=bool)
+        active = np.zeros(n, dtype=bool)
+        pk = pack_field_params(tp, ap, True, 0.5)
 
-        def step(pos=pos, g1=g1):  # this iteration's fleet, bound (the step is timed right here)
-            topo = adjacency(pos, g1, tp)
-            commands_from_force(repulsive_force(pos, topo.A, ap, distances_m=topo.distances_m))
+        def step(X=X, g1=g1):  # this iteration's fleet, bound (the step is timed right here)
+            topo = adjacency(X, g1, tp)
+            commands_from_force(repulsive_force(X, topo.A, ap))
 
-        print(f"topology + APF, N = {n:3d}: {timeit(step, 200) * 1e3:.3f} ms per guidance step")
+        def fused(X=X, g1=g1, heard=heard, links=links, active=active, pk=pk):  # as the mission calls it
+            topology_and_field(X, perfect_beliefs(X), g1, heard, pk, links, active)
+
+        print(f"topology + APF, N = {n:3d}: {timeit(step, 200) * 1e3:.3f} ms per guidance step; "
+              f"topology, field and link state in one call (the mission's, beliefs included): "
+              f"{timeit(fused, 200) * 1e3:.3f} ms")
 
     P = np.array([[-9000, -500, 3000], [-10000, 1000, 3000], [-10000, -1000, 3000],
                   [7000, 6000, 3000], [7000, -6000, 3000]], float)

@@ -98,7 +98,7 @@ def inner_loop_driven(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) -> None:
 def inner_loop_driven_kernel(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) -> None:
     """As :func:`inner_loop_driven`, the disturbance injection by one numba call
     (:class:`aircraft.disturbance_kernel.DisturbanceInjector`, equal to the numpy to 1e-12):
-    exactly what ``assembly.mission`` does each control step."""
+    what ``assembly.mission`` does each control step in wind or after an engine failure."""
     ratio, params, dist, loop, cmd = _inner_loop_setup(fleet, u)
     inj = DisturbanceInjector(dist, params.inertia_kgm2, fleet.n)
     done = 0
@@ -112,11 +112,25 @@ def inner_loop_driven_kernel(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) ->
         done += k
 
 
+def inner_loop_interval(fleet: JSBSimFleet, u: np.ndarray, n_steps: int) -> None:
+    """As :func:`inner_loop_driven_kernel`, a guidance interval (4 control steps) per call of
+    :meth:`JSBSimFleet.fly_interval` (injection and inner loop in one numba call per control step):
+    what ``assembly.mission`` does in still air."""
+    ratio, params, dist, loop, cmd = _inner_loop_setup(fleet, u)
+    inj = DisturbanceInjector(dist, params.inertia_kgm2, fleet.n)
+    done = 0
+    while done < n_steps:
+        k = max(min(4, (n_steps - done) // ratio), 1)
+        fleet.fly_interval(loop, inj, cmd, k, ratio)
+        done += k * ratio
+
+
 MEASUREMENTS: dict[str, Measurement] = {
     "bare run()": bare_run,
     "JSBSimFleet.step + state()": fleet_step_state,
     "inner loop 40 Hz, numpy disturbances": inner_loop_driven,
-    "inner loop 40 Hz (as the mission)": inner_loop_driven_kernel,
+    "inner loop 40 Hz, numba injection": inner_loop_driven_kernel,
+    "inner loop 40 Hz, fly_interval (as the mission)": inner_loop_interval,
 }
 BASELINE = "bare run()"
 

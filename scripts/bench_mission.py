@@ -16,7 +16,10 @@ In one process:
 3. a cProfile breakdown of one more run of each by layer (FDM, inner loop, guidance,
    recording, the rest of the loop): the cumulative time of each layer's entry points
    (:data:`LAYERS`). On the analytic backend the FDM and the inner loop are one compiled
-   call per guidance step (``AnalyticFleet.fly_interval``): that call is its own row.
+   call per guidance step (``AnalyticFleet.fly_interval``): that call is its own row. On
+   JSBSim a guidance interval is ``JSBSimFleet.fly_interval``: JSBSim's ``run()`` with the
+   batched reads and writes (``_advance``) and one inner-loop call per control step
+   (``measured_control_step``) are rows; the interval's own Python falls in the rest.
    The profiler's own overhead inflates the Python-heavy layers.
 
 The missions write no files (``Mission.run(None)``); their wall time is the summary's
@@ -40,15 +43,18 @@ from assembly.scenario import load_scenario
 # cumulative time of each entry point (everything it calls) is summed per layer.
 LAYERS: dict[str, tuple[tuple[str, str], ...]] = {
     "FDM + inner loop, one call (fly_interval)": (("analytic_fdm.py", "fly_interval"),),
-    "FDM (step, state, disturbance writes, reads)": tuple(
-        (mod, fn) for mod in ("jsbsim_fdm.py", "analytic_fdm.py")
+    "FDM (JSBSim run(), batched reads and writes; step, state)": tuple(
+        ("jsbsim_fdm.py", fn) for fn in ("_advance", "state", "set_disturbance_moment", "surfaces_rad")
+    ) + tuple(
+        ("analytic_fdm.py", fn)
         for fn in ("step", "state", "set_disturbance_moment", "set_kinematic_disturbance", "surfaces_rad")),
-    "inner loop (injector, ESO + laws)": (("disturbance_kernel.py", "apply"), ("inner_loop.py", "update"),
-                                          ("inner_loop.py", "throttle")),
+    "inner loop (injection, ESO + laws)": (("measured_control.py", "measured_control_step"),
+                                           ("disturbance_kernel.py", "apply"), ("inner_loop.py", "update"),
+                                           ("inner_loop.py", "throttle")),
     "guidance (ground station, topology, field, laws, events)": (
-        ("guidance.py", "step"), ("topology.py", "adjacency"), ("topology.py", "perfect_beliefs"),
-        ("apf.py", "repulsive_force"), ("mission.py", "_topology_events"), ("ground_station.py", "update"),
-        ("mission.py", "_allocate")),
+        ("guidance.py", "step"), ("topology_field.py", "topology_and_field"), ("topology.py", "adjacency"),
+        ("topology.py", "perfect_beliefs"), ("apf.py", "repulsive_force"), ("mission.py", "_topology_events"),
+        ("ground_station.py", "update"), ("mission.py", "_allocate")),
     "recording": (("recorder.py", "record_step"), ("recorder.py", "events_from"),
                   ("mission.py", "_accumulate_eso_error")),
 }
