@@ -31,7 +31,7 @@ from aircraft.analytic_fdm_kernel import MIN_SPEED_MPS, STEP_BAD_CONTROLS, STEP_
 from aircraft.analytic_trim import trim
 from aircraft.dynamics import air_state_after_wind_change, body_to_ned, derivatives
 from aircraft.engine import thrust_n as engine_thrust_n
-from aircraft.fdm import FDMError, IntervalRecord, TrimError
+from aircraft.fdm import FDMError, IntervalRecord, TrimError, check_interval
 from aircraft.packed_params import pack_params
 from aircraft.params import AircraftParams, load_aircraft
 from aircraft.state import N_CONTROL, N_STATE, RATES, STATE_NAMES, S, check_dt, check_fleet_state
@@ -409,16 +409,7 @@ class AnalyticFleet:
         IntervalRecord of the last control step: its time, the true state at its start and
         the ESO's w1 estimate after it.
         """
-        n_control, fdm_per_control = int(n_control), int(fdm_per_control)
-        if n_control < 1 or fdm_per_control < 1:
-            raise ValueError(f"fly_interval n_control = {n_control}, fdm_per_control = {fdm_per_control}; "
-                             "expected integers >= 1")
-        if inner_loop.n != self.n or injector.n != self.n:
-            raise ValueError(f"fly_interval: inner loop for {inner_loop.n} and injector for {injector.n} "
-                             f"aircraft; this fleet has {self.n}")
-        if abs(inner_loop.dt_s - fdm_per_control * self.dt_s) > 1e-12 * inner_loop.dt_s:
-            raise ValueError(f"fly_interval: the inner loop's dt_s = {inner_loop.dt_s!r} s is not "
-                             f"fdm_per_control * dt_s = {fdm_per_control * self.dt_s!r} s")
+        n_control, fdm_per_control = check_interval(self, inner_loop, injector, n_control, fdm_per_control)
         if not self.supports_kinematic_disturbance:  # w1 as the body moment (standing in for JSBSim)
             return fly_interval(self, inner_loop, injector, cmd, n_control, fdm_per_control,
                                 w1_as_moment=True)

@@ -14,7 +14,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 __all__ = ["FDMError", "TrimError", "FleetFDM", "LinearizableFDM", "IntervalFDM", "IntervalRecord",
-           "make_fdm"]
+           "check_interval", "make_fdm"]
 
 
 class IntervalRecord(NamedTuple):
@@ -158,6 +158,28 @@ class IntervalFDM(FleetFDM, Protocol):
         (the last control step's time, the true state at its start, the ESO's w1 estimate
         after it). Raises :class:`FDMError` as :meth:`step`.
         """
+
+
+def check_interval(fleet, inner_loop, injector, n_control, fdm_per_control) -> tuple[int, int]:
+    """The checks of :meth:`IntervalFDM.fly_interval`'s arguments: returns (n_control, fdm_per_control).
+
+    Raises
+    ------
+    ValueError
+        A count below 1, an inner loop or an injector for another number of aircraft, or an
+        inner-loop step that is not ``fdm_per_control`` FDM steps.
+    """
+    n_control, fdm_per_control = int(n_control), int(fdm_per_control)
+    if n_control < 1 or fdm_per_control < 1:
+        raise ValueError(f"fly_interval n_control = {n_control}, fdm_per_control = {fdm_per_control}; "
+                         "expected integers >= 1")
+    if inner_loop.n != fleet.n or injector.n != fleet.n:
+        raise ValueError(f"fly_interval: inner loop for {inner_loop.n} and injector for {injector.n} "
+                         f"aircraft; this fleet has {fleet.n}")
+    if abs(inner_loop.dt_s - fdm_per_control * fleet.dt_s) > 1e-12 * inner_loop.dt_s:
+        raise ValueError(f"fly_interval: the inner loop's dt_s = {inner_loop.dt_s!r} s is not "
+                         f"fdm_per_control * dt_s = {fdm_per_control * fleet.dt_s!r} s")
+    return n_control, fdm_per_control
 
 
 def make_fdm(kind: str, n: int, dt_s: float, aero_scale: float | dict = 1.5,

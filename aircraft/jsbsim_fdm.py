@@ -33,7 +33,7 @@ import jsbsim
 import numba
 import numpy as np
 
-from aircraft.fdm import FDMError, IntervalRecord, TrimError
+from aircraft.fdm import FDMError, IntervalRecord, TrimError, check_interval
 from aircraft.jsbsim_model import (
     CMD_PROPERTY,
     DISTURBANCE_MOMENTS,
@@ -641,13 +641,7 @@ class JSBSimFleet:
         IntervalRecord of the last control step: its time, the true state at its start and the
         ESO's w1 estimate after it.
         """
-        n_control, fdm_per_control = int(n_control), int(fdm_per_control)
-        if n_control < 1 or fdm_per_control < 1:
-            raise ValueError(f"fly_interval n_control = {n_control}, fdm_per_control = {fdm_per_control}; "
-                             "expected integers >= 1")
-        if inner_loop.n != self.n or injector.n != self.n:
-            raise ValueError(f"fly_interval: inner loop for {inner_loop.n} and injector for {injector.n} "
-                             f"aircraft; this fleet has {self.n}")
+        n_control, fdm_per_control = check_interval(self, inner_loop, injector, n_control, fdm_per_control)
         if not self._trimmed:
             raise FDMError("JSBSimFleet.fly_interval called before reset() (or after a failure)")
         cmd = np.ascontiguousarray(cmd, dtype=float)

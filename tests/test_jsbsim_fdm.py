@@ -347,3 +347,16 @@ def test_measured_control_step_kernel_equals_its_numpy_composition(cache):
             out.append((Xm, U, inj.moment_nm.copy(), inner.w1_hat))
         for got, ref in zip(*out):
             np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-14)
+
+
+def test_fly_interval_refuses_an_inner_loop_of_another_rate_or_size(cache):
+    fleet, inner, inj = _interval_setup(cache)
+    cmd = _interval_commands(0)
+    with pytest.raises(ValueError, match="is not fdm_per_control"):
+        fleet.fly_interval(inner, inj, cmd, 4, 2)  # the loop steps 3 FDM steps, not 2
+    with pytest.raises(ValueError, match="expected integers >= 1"):
+        fleet.fly_interval(inner, inj, cmd, 0, 3)
+    _, other, other_inj = _interval_setup(cache, n=2)
+    with pytest.raises(ValueError, match="this fleet has 3"):
+        fleet.fly_interval(other, other_inj, cmd, 4, 3)
+    assert fleet.tick == 0  # nothing was flown
