@@ -28,7 +28,10 @@ TIGHT,          Section 3.5 virtual-centre laws (:func:`assembly.consensus.tight
 COMPLETE        with the desired offsets compressed loose -> tight over the compression time.
 
 Every piece has a numpy reference ``name`` and a numba twin ``name_kernel``; the
-``method`` of :class:`FleetGuidance` picks one path for the whole step.
+``method`` of :class:`FleetGuidance` picks one path for the whole step. On the numba path
+steps (3)-(5), after the phase machine, are one compiled call
+(:func:`assembly.guidance_kernel.command_step_kernel`) while every aircraft is a member and the
+tactical layer is off; the pieces run one by one otherwise.
 
 After a loss (:meth:`FleetGuidance.set_members`) only the survivors are members: the
 reference speed counts them, the time-coordinated arrival and the tight laws run on them
