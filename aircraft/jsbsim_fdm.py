@@ -166,6 +166,16 @@ def state_from_raw_kernel(raw, gain, offset, psi_prev, lon0_rad, alpha_stall_rad
     return first_bad
 
 
+def _finite_controls(U: np.ndarray) -> list:
+    """The (N, 4) controls as rows of Python floats (what the pybind setters take cheapest), or a
+    ValueError naming the first non-finite entry."""
+    rows = U.tolist()
+    if not math.isfinite(sum(map(sum, rows))):  # NaN/inf anywhere makes the sum non-finite
+        i, j = np.argwhere(~np.isfinite(U))[0]
+        raise ValueError(f"controls: aircraft {i + 1} column {j} is {U[i, j]!r}; expected finite")
+    return rows
+
+
 class _KeepErrorsLogger(jsbsim.FGLogger):
     """Swallow JSBSim console messages; keep the last few of level ERROR or worse so a
     failure report can say why (e.g. "wdot doesn't appear to be trimmable")."""
@@ -586,10 +596,7 @@ class JSBSimFleet:
         U = np.asarray(controls, dtype=float)
         if U.shape != (self.n, N_CONTROL):
             raise ValueError(f"controls must have shape ({self.n}, {N_CONTROL}), got {U.shape}")
-        rows = U.tolist()
-        if not math.isfinite(sum(map(sum, rows))):  # NaN/inf anywhere makes the sum non-finite
-            i, j = np.argwhere(~np.isfinite(U))[0]
-            raise ValueError(f"controls: aircraft {i + 1} column {j} is {U[i, j]!r}; expected finite")
+        rows = _finite_controls(U)
         if n_steps.__class__ is not int:
             if isinstance(n_steps, bool) or int(n_steps) != n_steps:
                 raise ValueError(f"n_steps = {n_steps!r}; expected an integer >= 1")
@@ -647,19 +654,13 @@ class JSBSimFleet:
         cmd = np.ascontiguousarray(cmd, dtype=float)
         X_meas = np.empty((self.n, N_STATE))
         U = np.empty((self.n, N_CONTROL))
-        X_last = self._X
-        t = self.time_s
-        for _ in range(n_control):
+        for _ in range(n_control):  # n_control >= 1 (check_interval): t and X_last are set
             t = self.time_s
             X_last = self._X.copy()  # the state at the step's start (the reads refill self._X)
             measured_control_step(inner_loop, injector, t, X_last, cmd, X_meas, U)
             self._moment_rows = injector.moment_nm.tolist()
             self._moment_pending = True
-            rows = U.tolist()
-            if not math.isfinite(sum(map(sum, rows))):
-                i, j = np.argwhere(~np.isfinite(U))[0]
-                raise ValueError(f"controls: aircraft {i + 1} column {j} is {U[i, j]!r}; expected finite")
-            self._advance(rows, fdm_per_control)
+            self._advance(_finite_controls(U), fdm_per_control)
         return IntervalRecord(t, X_last, inner_loop.w1_hat)
 
     def _write_inputs(self, rows: list) -> None:

@@ -424,8 +424,7 @@ def compressed_offsets(loose: np.ndarray, tight: np.ndarray, t_since_start_s: fl
     """
     if not duration_s > 0:
         raise ValueError(f"compression duration_s = {duration_s!r}; expected > 0 s")
-    s = min(max(float(t_since_start_s) / float(duration_s), 0.0), 1.0)  # smoothstep, on a scalar
-    w = s * s * (3.0 - 2.0 * s)
+    w = float(smoothstep(float(t_since_start_s) / float(duration_s)))
     if w >= 1.0:
         return np.array(tight, dtype=float)
     return (1.0 - w) * np.asarray(loose, dtype=float) + w * np.asarray(tight, dtype=float)

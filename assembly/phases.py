@@ -224,8 +224,8 @@ class PhaseMachine:
             self._settle(t, spread, events)
         elif pmin == pmax == _TIGHT:
             self._completion(t, X, spread, events, frame)
-        if events or pmin > self._fleet_phase:  # pmin: the members' least advanced phase, the fleet's
-            self._fleet_events(t, events)
+        # the fleet phase is the members' least advanced: pmin, unless this step's events changed it
+        self._fleet_events(t, events, fp=None if events else pmin)
         return events
 
     def set_members(self, t: float, members: np.ndarray, tight_offsets_m: np.ndarray | None = None,
