@@ -48,6 +48,7 @@ import numpy as np
 
 from aircraft import N_STATE, S, check_dt, check_fleet_state
 from assembly.consensus import wrap_pi
+from assembly.onboard.navigation import velocity, velocity_kernel
 from assembly.philox import philox_uniforms, philox_uniforms_kernel, stream_keys
 from simbase.schema import FieldError, Section, param
 
@@ -307,37 +308,6 @@ def range_loss_probability(distance_m, params: CommsParams) -> np.ndarray:
     return u * u * (3.0 - 2.0 * u)
 
 
-def velocity(X: np.ndarray) -> np.ndarray:
-    """Ground velocity (..., 3) [x_dot, y_dot, h_dot] (m/s) of states (..., 12), for dead reckoning.
-
-    gamma = theta - alpha (wings level, sideslip neglected), ground track = heading psi::
-
-        x_dot = V cos(gamma) cos(psi),  y_dot = V cos(gamma) sin(psi),  h_dot = V sin(gamma).
-    """
-    X = np.asarray(X, dtype=float)
-    V = X[..., S.V]
-    gam = X[..., S.theta] - X[..., S.alpha]
-    psi = X[..., S.psi]
-    Vc = V * np.cos(gam)
-    return np.stack([Vc * np.cos(psi), Vc * np.sin(psi), V * np.sin(gam)], axis=-1)
-
-
-@numba.njit(cache=True)
-def velocity_kernel(X):
-    """numba version of :func:`velocity` for a fleet (N, 12) -> (N, 3) (to rounding: libm's cos and sin)."""
-    n = X.shape[0]
-    out = np.empty((n, 3))
-    for i in range(n):
-        V = X[i, _IV]
-        gam = X[i, _ITHETA] - X[i, _IALPHA]
-        Vc = V * np.cos(gam)
-        psi = X[i, _IPSI]
-        out[i, 0] = Vc * np.cos(psi)
-        out[i, 1] = Vc * np.sin(psi)
-        out[i, 2] = V * np.sin(gam)
-    return out
-
-
 def dead_reckon(X_msg: np.ndarray, age_s: np.ndarray) -> np.ndarray:
     """Extrapolate received states by their age along their velocity vector (dead reckoning).
 
@@ -532,6 +502,22 @@ class Network:
     def steps(self) -> int:
         """Number of :meth:`exchange` calls so far."""
         return self._k
+
+    @property
+    def history_steps(self) -> int:
+        """H: the sends of the last H steps can still be in flight (1 + the largest delay in steps)."""
+        return self._H
+
+    def delivered_send_steps(self) -> np.ndarray | None:
+        """(N, N) int64, read-only: the send step of the newest message of link j -> i that receiver i
+        holds (``[i, j]``; -1: none yet; steps count from 0 at the first :meth:`exchange`), as of
+        the last exchange. None while the perfect network's shortcut is on: then every message of
+        a step is delivered in that step."""
+        if self._perfect:
+            return None
+        v = self._held_step.view()
+        v.flags.writeable = False
+        return v
 
     def mark_gone(self, i: int) -> None:
         """Aircraft with array index ``i`` (0-based) stops sending and receiving from now on.

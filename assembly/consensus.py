@@ -36,7 +36,8 @@ from simbase.angles import wrap_pi_scalar as _wrap
 
 __all__ = [
     "wrap_pi", "laplacian_apply", "angle_laplacian_apply", "reference_speed", "accompany_speed",
-    "coordinated_arrival_speed", "coordinated_arrival_speed_kernel", "TrackFrame", "track_frame", "to_track",
+    "coordinated_arrival_speed", "coordinated_arrival_speed_kernel", "coordinated_arrival_speed_seen",
+    "reference_speeds", "TrackFrame", "track_frame", "to_track",
     "from_track", "slot_errors", "track_errors", "tight_commands", "tight_commands_kernel", "smoothstep",
     "compressed_offsets", "compression_time_s", "formation_error", "formation_rms", "track_formation_rms",
     "track_formation_rms_kernel", "speed_spread",
@@ -113,19 +114,33 @@ def reference_speed(n_arrived: int, n: int, V_min: float, V_max: float) -> float
     return w * V_max + (1.0 - w) * V_min
 
 
-def accompany_speed(V: np.ndarray, arrived: np.ndarray, A: np.ndarray, V_h: float, K_V: float,
+def reference_speeds(n_arrived_seen: np.ndarray, n: int, V_min: float, V_max: float) -> np.ndarray:
+    """:func:`reference_speed` for each aircraft, by the arrivals it knows of: (N,) m/s.
+
+    Parameters
+    ----------
+    n_arrived_seen : (N,) int, the members each aircraft knows to have arrived (0..n)
+    n : int, the number of members
+    V_min, V_max : float, m/s
+    """
+    table = np.array([reference_speed(k, n, V_min, V_max) for k in range(int(n) + 1)])
+    return table[np.asarray(n_arrived_seen, dtype=np.int64)]
+
+
+def accompany_speed(V: np.ndarray, arrived: np.ndarray, A: np.ndarray, V_h, K_V: float,
                     V_hat: np.ndarray | None = None) -> np.ndarray:
     """Loose-formation speed consensus V_ig2 = V_h - sum_{j in N_to} a_ji K_V (V_i - V_j).
 
-    Only arrived neighbours j count (N_to, Section 3.4). Computed for every i; the caller
-    uses it for the arrived ones.
+    Only arrived neighbours j count (N_to, Section 3.4): those aircraft i knows to have arrived.
+    Computed for every i; the caller uses it for the arrived ones.
 
     Parameters
     ----------
     V : (N,) own airspeeds, m/s
-    arrived : (N,) bool
+    arrived : (N,) bool (arrivals every aircraft knows) or (N, N) bool (``[i, j]``: i knows that j
+        has arrived)
     A : (N, N) adjacency
-    V_h : float, m/s
+    V_h : float or (N,), m/s, the reference speed (each aircraft's own)
     K_V : float, 1 (m/s per m/s)
     V_hat : (N, N), optional, what i knows of j's speed (None: the true speeds)
 
@@ -134,7 +149,8 @@ def accompany_speed(V: np.ndarray, arrived: np.ndarray, A: np.ndarray, V_h: floa
     (N,) m/s (not clipped)
     """
     V = np.asarray(V, dtype=float)
-    A = np.asarray(A, dtype=float) * np.asarray(arrived, dtype=bool)[None, :]
+    arr = np.asarray(arrived, dtype=bool)
+    A = np.asarray(A, dtype=float) * (arr[None, :] if arr.ndim == 1 else arr)
     return V_h - K_V * laplacian_apply(A, V, V_hat)
 
 
@@ -212,6 +228,42 @@ def coordinated_arrival_speed_kernel(L_raw, en, V_min, V_max, v_plan):
     return out, T
 
 
+def coordinated_arrival_speed_seen(remaining_seen_m: np.ndarray, en_route_seen: np.ndarray, V_min: float,
+                                   V_max: float, same_rows: bool = False, method: str = "numba"):
+    """The time-coordinated arrival of :func:`coordinated_arrival_speed`, each aircraft on what it knows.
+
+    Row i is aircraft i's view: the remaining path lengths it has heard (its own on the
+    diagonal) and which aircraft it knows to be en route. It takes T*_i from its row and flies
+    V_i = clip(L_ii / T*_i, V_min, V_max). The rows are a max/min consensus by flooding: they
+    agree once every report has reached everyone, and over a perfect network they are the
+    centralised law's.
+
+    Parameters
+    ----------
+    remaining_seen_m : (N, N) m, ``[i, k]`` what i knows of k's remaining path
+    en_route_seen : (N, N) bool, ``[i, k]`` i knows k to be en route
+    V_min, V_max : float, m/s
+    same_rows : bool, every row is the same (a perfect network): computed once
+    method : {"numba", "numpy"}
+
+    Returns
+    -------
+    V (N,) m/s (V_plan where the aircraft itself is not en route), T_star_s (N,) s (0 where
+    nobody is en route in the aircraft's view)
+    """
+    L = np.ascontiguousarray(remaining_seen_m, dtype=float)
+    en = np.ascontiguousarray(en_route_seen, dtype=np.bool_)
+    n = L.shape[0]
+    V, T = np.empty(n), np.empty(n)
+    if same_rows:
+        v, t = coordinated_arrival_speed(L[0], en[0], V_min, V_max, method=method)
+        return np.array(v, dtype=float), np.full(n, t)
+    for i in range(n):
+        v, t = coordinated_arrival_speed(L[i], en[i], V_min, V_max, method=method)
+        V[i], T[i] = v[i], t
+    return V, T
+
+
 # ------------------------------------------------------------------ track frame
 class TrackFrame(NamedTuple):
     """Track frame of the segment A -> B (Section 3.5)."""
@@ -272,7 +324,7 @@ def track_errors(xi: np.ndarray, frame: TrackFrame) -> np.ndarray:
 
 # ------------------------------------------------------------------ Section 3.5: tight
 def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: TrackFrame,
-                   theta_trim: np.ndarray, V_h: float, gains, limits, Xh: np.ndarray | None = None,
+                   theta_trim: np.ndarray, V_h, gains, limits, Xh: np.ndarray | None = None,
                    heard: np.ndarray | None = None, method: str = "numba") -> np.ndarray:
     """Virtual-centre consensus commands of the tight formation (Section 3.5).
 
@@ -295,10 +347,12 @@ def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: Tra
     ----------
     X : (N, 12) fleet state (``aircraft.state.S`` columns)
     A : (N, N) adjacency, ``A[i, j]`` weight with which i uses j
-    offsets : (N, 3) desired (forward, right, up) offsets in the track frame, m
+    offsets : (N, 3) desired (forward, right, up) offsets in the track frame, m, or (N, N, 3): row
+        i the formation's offsets as aircraft i knows them (its own compression clock); each row
+        is centred on its mean
     frame : TrackFrame of the track A -> B
     theta_trim : (N,) trim pitch theta_i0, rad
-    V_h : float, formation reference speed, m/s
+    V_h : float or (N,), formation reference speed (each aircraft's own), m/s
     gains : object with K_V, K_theta, K_h, K_y, K_x, K_dd, K_psi, K_phi (``Scenario.gains``)
     limits : object with track_error_unit_m, track_error_form, track_correction_limit_rad,
         heading_deviation_limit_rad, pitch_deviation_limit_rad (``Scenario.guidance``)
@@ -315,10 +369,13 @@ def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: Tra
 
     X = np.ascontiguousarray(X, dtype=float)
     A = np.ascontiguousarray(A, dtype=float)
-    off = np.asarray(offsets, dtype=float)
-    oc = np.ascontiguousarray(off - off.mean(axis=0))
-    Xh = perfect_beliefs(X) if Xh is None else np.ascontiguousarray(Xh, dtype=float)
     n = X.shape[0]
+    off = np.asarray(offsets, dtype=float)
+    if off.ndim == 2:
+        off = np.broadcast_to(off, (n, n, 3))
+    oc = np.ascontiguousarray(off - off.mean(axis=1, keepdims=True))  # oc[i, j]: j's slot as i knows it
+    V_h = np.ascontiguousarray(np.broadcast_to(np.asarray(V_h, dtype=float), (n,)))
+    Xh = perfect_beliefs(X) if Xh is None else np.ascontiguousarray(Xh, dtype=float)
     known = np.ones((n, n), dtype=np.bool_) if heard is None else np.array(heard, dtype=np.bool_)
     np.fill_diagonal(known, True)
     if limits.track_error_form not in TRACK_ERROR_FORMS:
@@ -329,14 +386,15 @@ def tight_commands(X: np.ndarray, A: np.ndarray, offsets: np.ndarray, frame: Tra
     if method == "numba":
         return tight_commands_kernel(
             X, Xh, A, known, oc, frame.origin_m, frame.e_x, frame.psi_l_rad,
-            frame.theta_l_rad, np.ascontiguousarray(theta_trim, dtype=float), float(V_h), g.K_dd, g.K_y,
+            frame.theta_l_rad, np.ascontiguousarray(theta_trim, dtype=float), V_h, g.K_dd, g.K_y,
             g.K_psi, g.K_h, g.K_theta, g.K_phi, g.K_x, g.K_V, limits.track_error_unit_m,
             centre, limits.track_correction_limit_rad, limits.heading_deviation_limit_rad,
             limits.pitch_deviation_limit_rad)
     if method != "numpy":
         raise ValueError(f"tight_commands method = {method!r}; expected 'numba' or 'numpy'")
-    xi = to_track(X[:, S.x:S.h + 1], frame) - oc  # own slots
-    xi_hat = to_track(Xh[:, :, S.x:S.h + 1], frame) - oc[None, :, :]  # slots as i knows them
+    d = np.arange(n)
+    xi = to_track(X[:, S.x:S.h + 1], frame) - oc[d, d]  # own slots
+    xi_hat = to_track(Xh[:, :, S.x:S.h + 1], frame) - oc  # slots as i knows them
     Lxi = laplacian_apply(A, xi, xi_hat)  # sum_j a (l_ij - l_ij^d), per axis
     ref = (np.einsum("ij,ijk->ik", known, xi_hat) / known.sum(axis=1)[:, None]) if centre else xi
     dd = track_errors(ref, frame) / limits.track_error_unit_m
@@ -363,18 +421,18 @@ def _track_slot(x, y, h, origin, e_x, oc):
 @numba.njit(cache=True)
 def tight_commands_kernel(X, Xh, A, known, oc, origin, e_x, psi_l, theta_l, th0, V_h, K_dd, K_y, K_psi, K_h,
                           K_theta, K_phi, K_x, K_V, unit, centre, lim_d, lim_psi, lim_th):
-    """numba twin of :func:`tight_commands` (``oc``: centred offsets; ``centre``: Delta_d of the
-    formation centre instead of the own slot)."""
+    """numba twin of :func:`tight_commands` (``oc`` (N, N, 3): centred offsets, row i as i knows them;
+    ``V_h`` (N,); ``centre``: Delta_d of the formation centre instead of the own slot)."""
     n = X.shape[0]
     out = np.empty((n, 4))
     tan_l = math.tan(theta_l)
     for i in range(n):
-        s0, s1, s2 = _track_slot(X[i, _IX], X[i, _IY], X[i, _IH], origin, e_x, oc[i])
+        s0, s1, s2 = _track_slot(X[i, _IX], X[i, _IY], X[i, _IH], origin, e_x, oc[i, i])
         L0 = L1 = L2 = Lpsi = Lth = Lphi = LV = 0.0
         c0 = c1 = c2 = 0.0
         m = 0
         for j in range(n):
-            h0, h1, h2 = _track_slot(Xh[i, j, _IX], Xh[i, j, _IY], Xh[i, j, _IH], origin, e_x, oc[j])
+            h0, h1, h2 = _track_slot(Xh[i, j, _IX], Xh[i, j, _IY], Xh[i, j, _IH], origin, e_x, oc[i, j])
             if known[i, j]:
                 c0 += h0
                 c1 += h1
@@ -401,7 +459,7 @@ def tight_commands_kernel(X, Xh, A, known, oc, origin, e_x, psi_l, theta_l, th0,
         dth = theta_d - K_h * L2 - K_theta * Lth
         out[i, 2] = th0[i] + theta_l + _clip(dth, -lim_th, lim_th)
         out[i, 1] = -K_phi * Lphi
-        out[i, 0] = V_h - K_x * L0 - K_V * LV
+        out[i, 0] = V_h[i] - K_x * L0 - K_V * LV
     return out
 
 

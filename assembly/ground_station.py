@@ -26,14 +26,20 @@ step and returns the :class:`Event` s of that step:
   identifiers 1..N (aircraft i gets identifier i, the paper's Table 1 numbering: choice)
   and :attr:`ready` becomes True;
 * an aircraft the station has declared lost (:meth:`GroundStation.withdraw`) is no longer
-  waited for, and gets no identifier.
+  waited for, and gets no identifier;
+* the identifiers and the allocation (the assignment message) reach each aircraft at once
+  (:meth:`GroundStation.deliver_assignment`): the aircraft starts its point assembly when it
+  has it.
 
 With ``config.link = "comms"`` the same protocol runs over the fleet's message layer
 (:class:`assembly.comms.StationLinks`): a command or acknowledgement is lost by the [comms]
 loss model or, independently, with ``loss_probability``; it arrives after the [comms] latency
 and jitter and is acted on at the first guidance step at or after its arrival; an aircraft
 receiving the command sends its acknowledgement ``ack_delay_steps`` steps later (not while it
-is silent).
+is silent). The assignment message goes down each aircraft's link too, repeated blindly (no
+acknowledgement) at the ready step and every ``retransmit_interval_s`` after it,
+``max_retransmissions`` times; an aircraft acts on the first copy that reaches it
+(``assignment_received``; ``assignment_lost`` for a lost copy).
 
 Aircraft are numbered 1..N in events; aircraft 0 is the ground station / the fleet.
 """
@@ -54,7 +60,8 @@ GROUND_STATION = 0  # the "aircraft" number of fleet-level events
 
 EVENT_NAMES = (
     "command_sent", "command_lost", "command_received", "ack_sent", "ack_lost",
-    "ack_received", "retransmit", "ids_assigned", "assembly_failed",
+    "ack_received", "retransmit", "ids_assigned", "assembly_failed", "assignment_received",
+    "assignment_lost",
 )
 
 
@@ -125,6 +132,10 @@ class GroundStation:
         self._status = "idle"
         self._detail = ""
         self._withdrawn: set[int] = set()
+        self._ready_t: float | None = None
+        self._assigned = np.zeros(self.n, dtype=bool)  # aircraft that have their assignment message
+        self._assign_rounds = 0  # copies of the assignment message sent to each target
+        self._assign_in_flight: list[tuple[float, int]] = []  # (arrival time, aircraft)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -199,6 +210,7 @@ class GroundStation:
                     if i not in self._withdrawn:
                         events.append(Event(t, i + 1, "ids_assigned", f"identifier {i + 1}"))
                 self._status = "ready"
+                self._ready_t = t
             return events
 
         if t + _TIME_EPS_S >= self._last_send_t + self.retransmit_interval_s:
@@ -215,6 +227,62 @@ class GroundStation:
                 f"attempt {self._retransmissions}/{self.max_retransmissions} to aircraft {names}"))
             self._send(t, silent, events)
         return events
+
+    @property
+    def assignment_pending(self) -> bool:
+        """Some aircraft (not withdrawn) still waits for its assignment message, and copies may come."""
+        return self._ready_t is not None and bool(self._waiting_assignment().size) and (
+            self._links is not None
+            and (self._assign_rounds <= self.max_retransmissions or bool(self._assign_in_flight)))
+
+    def _waiting_assignment(self) -> np.ndarray:
+        w = ~self._assigned
+        if self._withdrawn:
+            w[list(self._withdrawn)] = False
+        return np.flatnonzero(w)
+
+    def deliver_assignment(self, t_s: float) -> tuple[list[Event], np.ndarray]:
+        """The assignment message (identifiers and allocation) at time ``t_s``, once :attr:`ready`.
+
+        With ``link = "own"`` every aircraft has it at the ready step (a withdrawn one too: the
+        mission does not count it). With
+        ``link = "comms"`` the station sends a copy down each link at the ready step and every
+        ``retransmit_interval_s`` after it, ``max_retransmissions`` times in all after the first;
+        each copy is lost or delayed by the message layer.
+
+        Returns
+        -------
+        (events, (N,) bool: the aircraft that received their first copy at this step)
+        """
+        t = float(t_s)
+        new = np.zeros(self.n, dtype=bool)
+        events: list[Event] = []
+        if self._ready_t is None:
+            return events, new
+        if self._links is None:  # instantaneous, as the command: every aircraft starts together
+            new[:] = ~self._assigned
+            self._assigned |= new
+            return events, new
+        due_round = self._assign_rounds <= self.max_retransmissions and (
+            t + _TIME_EPS_S >= self._ready_t + self._assign_rounds * self.retransmit_interval_s)
+        if due_round:
+            self._assign_rounds += 1
+            for i in range(self.n):
+                if i in self._withdrawn:
+                    continue
+                arrival = self._links.send("down", i, t)
+                if arrival is None:
+                    events.append(Event(t, i + 1, "assignment_lost", f"copy {self._assign_rounds}"))
+                else:
+                    self._assign_in_flight.append((arrival, i))
+        due = sorted(m for m in self._assign_in_flight if m[0] <= t + _TIME_EPS_S)
+        self._assign_in_flight = [m for m in self._assign_in_flight if m[0] > t + _TIME_EPS_S]
+        for _, i in due:
+            if not self._assigned[i] and i not in self._withdrawn:
+                self._assigned[i] = new[i] = True
+                events.append(Event(t, i + 1, "assignment_received",
+                                    f"{t - self._ready_t:.2f} s after the first copy"))
+        return events, new
 
     def _silent(self) -> np.ndarray:
         silent = np.isnan(self._ack_time_s)

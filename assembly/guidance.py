@@ -52,6 +52,7 @@ from assembly import consensus
 from assembly import path_following as pf
 from assembly.apf import blend_velocity
 from assembly.avoidance import TacticalAvoidance
+from assembly.onboard import coordination as coord
 from assembly.phases import Phase, PhaseMachine
 from simbase.angles import clip_scalar as _clip
 from simbase.angles import wrap_pi
@@ -64,14 +65,16 @@ _PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
 _ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
 _IV, _IALPHA, _IPHI, _IPSI = int(S.V), int(S.alpha), int(S.phi), int(S.psi)
 _IX, _IH = int(S.x), int(S.h)
+_CREM, _CSPEED = coord.COORD.remaining_m, coord.COORD.speed_mps
+_CPHASE, _CARR = coord.COORD.phase, coord.COORD.arrival_s
 
 
 class GuidanceOutput(NamedTuple):
     cmd: np.ndarray  # (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd]
     events: list  # [(t_s, aircraft 1..N or 0 = fleet, event, detail)]
     remaining_m: np.ndarray  # (N,) remaining Dubins length (NaN before allocation)
-    T_star_s: float  # predicted coordinated arrival time to go (0 when nobody is en route)
-    V_h_mps: float  # the Section 3.4 reference speed in force
+    T_star_s: np.ndarray  # (N,) each aircraft's coordinated arrival time to go (0: nobody en route)
+    V_h_mps: np.ndarray  # (N,) each aircraft's Section 3.4 reference speed, by the arrivals it knows
 
 
 def right_of_way_force(F: np.ndarray, gain: float) -> np.ndarray:
@@ -331,6 +334,9 @@ class FleetGuidance:
         flight-path bound, starboard turn, avoidance cap, the accompanying and arrival laws).
     method : {"numba", "numpy"}
         The kernels or their numpy references, for every piece of the step.
+    relay : callable ``(t, table) -> Inbox``, optional
+        Carries each aircraft's coordination table to the others (:class:`assembly.relay.TableRelay`);
+        None: a perfect network, every table reaches everyone in the step it is sent.
 
     Usage
     -----
@@ -339,10 +345,11 @@ class FleetGuidance:
     (N, 3) repulsion in m/s, optionally the beliefs ``Xh``) and send ``out.cmd`` to the inner loop.
     """
 
-    def __init__(self, scenario, method: str = "numba"):
+    def __init__(self, scenario, method: str = "numba", relay=None):
         if method not in ("numba", "numpy"):
             raise ValueError(f"FleetGuidance method = {method!r}; expected 'numba' or 'numpy'")
         self.method = method
+        self.relay = relay  # the message layer's carriage of the coordination tables (None: perfect)
         self.sc = scenario
         self.n = scenario.n
         self.machine = PhaseMachine(self.n, scenario, method=method)
@@ -396,7 +403,9 @@ class FleetGuidance:
             self._command_params = pack_command_params(self)
             self._command_step_kernel = command_step_kernel
         self._all_known = np.ones((self.n, self.n), dtype=np.bool_)
-        self._zeros3 = np.zeros((self.n, 3))
+        self._zeros33 = np.zeros((self.n, self.n, 3))
+        self._nan_nn = np.full((self.n, self.n), np.nan)
+        self._false_nn = np.zeros((self.n, self.n), dtype=np.bool_)
         self._zeros_n = np.zeros(self.n)
 
     # ------------------------------------------------------------------ set-up
@@ -404,8 +413,9 @@ class FleetGuidance:
     def phase(self) -> np.ndarray:
         return self.machine.phase
 
-    def start_assembly(self, t: float, paths: Sequence, assignment=None, altitude_profiles=None) -> list:
-        """Points allocated, paths planned: every aircraft starts POINT_ASSEMBLY.
+    def start_assembly(self, t: float, paths: Sequence, assignment=None, altitude_profiles=None,
+                       aircraft=None) -> list:
+        """Points allocated, paths planned: the aircraft that have the assignment start POINT_ASSEMBLY.
 
         Parameters
         ----------
@@ -415,6 +425,8 @@ class FleetGuidance:
             None = identity. Offsets are per point, so aircraft i flies offset[assignment[i]].
         altitude_profiles : N functions of the arc length, optional: the altitude to fly along
             each path (the strategic layer's transit layers); None: the paths' own profiles.
+        aircraft : (N,) bool, optional, the aircraft that have received the assignment (None: all);
+            the others start when they receive it (:meth:`start_aircraft`)
         """
         if len(paths) != self.n:
             raise ValueError(f"start_assembly: {len(paths)} paths for {self.n} aircraft")
@@ -430,7 +442,11 @@ class FleetGuidance:
         self._s_prev = None
         self.paths = list(paths)
         self.profiles = [None] * self.n if altitude_profiles is None else list(altitude_profiles)
-        return self.machine.start_assembly(t, a)
+        return self.machine.start_assembly(t, a, aircraft)
+
+    def start_aircraft(self, t: float, aircraft) -> list:
+        """``aircraft`` (N,) bool have received the assignment now: they start POINT_ASSEMBLY."""
+        return self.machine.start_aircraft(t, aircraft)
 
     def replan(self, aircraft, paths: Sequence, altitude_profiles=None) -> None:
         """New paths for some aircraft (0-based ``aircraft``) from where they are now.
@@ -470,7 +486,7 @@ class FleetGuidance:
         reform_time_s : float, optional, the desired offsets blend from the present ones to the
             new ones by smoothstep over this time (None: at once), and the completion waits for it
         """
-        before = self.desired_offsets(t)
+        before = self.desired_offsets_seen(t)
         if assignment is not None:
             a = np.asarray(assignment, dtype=int)
             m = np.asarray(members, dtype=bool)
@@ -530,30 +546,43 @@ class FleetGuidance:
             self._s_prev = fc.s_m
             remaining = fc.remaining_m
             dP = P - self.points_m
-            events += mach.update(t, X, remaining, np.sqrt(np.einsum("ij,ij->i", dP, dP)), frame=self.frame)
+            events += mach.update(t, X, remaining, np.sqrt(np.einsum("ij,ij->i", dP, dP)), frame=self.frame,
+                                  relay=self.relay)
         ph = mach.phase
-        n_arr = mach.n_arrived
-        V_h = consensus.reference_speed(n_arr, n if self._all else mach.n_members, self.V_min, self.V_max)
+        n_arr = mach.n_arrived_believed
+        V_h = consensus.reference_speeds(n_arr, mach.n_members, self.V_min, self.V_max)
         V0, step = None, 0.0
         if self._V_prev is not None and math.isfinite(self.speed_rate_mps2):
             t0, V0 = self._V_prev
             step = self.speed_rate_mps2 * max(t - t0, 0.0)
         if self._command_params is not None and self._all and self.tactical is None:
-            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh,
-                                               heard, V0, step)
+            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step)
         else:
-            cmd, T_star, res_events = self._commands_piecewise(t, ph, have, n_arr, V_h, fc, remaining, X, A,
-                                                               F, th0, Xh, heard, known, V0, step)
+            cmd, T_star, res_events = self._commands_piecewise(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh,
+                                                               heard, known, V0, step)
             events += res_events
         self._V_prev = (t, cmd[:, 0].copy())
         return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
 
-    def _commands_piecewise(self, t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh, heard, known, V0,
-                            step):
+    def _arrival_views(self, t: float):
+        """What each aircraft knows for the coordinated arrival, from its coordination table:
+        ((N, N) remaining path lengths, dead-reckoned along the path by the report's age and speed;
+        (N, N) bool, the members it knows to be en route)."""
+        T = self.machine.table
+        age = coord.entry_ages(T, t)
+        L = T[:, :, _CREM]
+        old = age > 0.0
+        if old.any():
+            L = np.where(old, L - np.where(old, age, 0.0) * T[:, :, _CSPEED], L)
+        en = ((T[:, :, _CPHASE] >= _PA) & ~np.isfinite(T[:, :, _CARR]) & self.members[None, :]
+              & np.isfinite(L))
+        return L, en
+
+    def _commands_piecewise(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, known, V0, step):
         """The commands from the phases, piece by piece (the numpy references, a loss's sub-fleet, the
-        tactical layer): returns (cmd, T_star, the tactical layer's events)."""
+        tactical layer): returns (cmd, T_star (N,), the tactical layer's events)."""
         n, method, gd = self.n, self.method, self.sc.guidance
-        T_star = 0.0
+        T_star = np.zeros(n)
         bank = head = fpa = V_arr = V_acc = self._nan_n
         tc = self._zeros4
         if have:
@@ -562,27 +591,28 @@ class FleetGuidance:
             pmin, pmax = int(phm.min()), int(phm.max())
             if pmin <= _PA <= pmax:
                 if gd.arrival_speed == "coordinated":
-                    en_route = (ph == _PA) if self._all else (ph == _PA) & self.members
-                    V_arr, T_star = consensus.coordinated_arrival_speed(remaining, en_route, self.V_min,
-                                                                        self.V_max, method=method)
+                    L_seen, en_seen = self._arrival_views(t)
+                    V_arr, T_star = consensus.coordinated_arrival_speed_seen(
+                        L_seen, en_seen, self.V_min, self.V_max, same_rows=self._same_rows(), method=method)
                 else:  # "paper": V_h alone
-                    V_arr = np.full(n, V_h)
-                if n_arr > 0:
-                    V_arr = np.maximum(V_arr, V_h)  # Section 3.4: the aircraft behind stay faster
+                    V_arr = V_h.copy()
+                # Section 3.4: once it knows of an arrival, an aircraft behind stays at least at V_h
+                V_arr = np.where(n_arr > 0, np.maximum(V_arr, V_h), V_arr)
             if pmin <= _ACC and pmax >= _HOLD:
                 V_hat = None if Xh is None else Xh[:, :, S.V]
-                V_acc = consensus.accompany_speed(X[:, S.V], self.machine.arrived, A, V_h, self.sc.gains.K_V,
-                                                  V_hat)
+                V_acc = consensus.accompany_speed(X[:, S.V], self.machine.believed_arrived, A, V_h,
+                                                  self.sc.gains.K_V, V_hat)
             if pmax >= _TIGHT:
+                off = self.desired_offsets_seen(t)
                 if self._all:
-                    tc = consensus.tight_commands(X, A, self.desired_offsets(t), self.frame, th0, V_h,
-                                                  self.sc.gains, gd, Xh=Xh, heard=heard, method=method)
+                    tc = consensus.tight_commands(X, A, off, self.frame, th0, V_h, self.sc.gains, gd, Xh=Xh,
+                                                  heard=heard, method=method)
                 else:  # the survivors alone: their offsets centred on them
                     m = np.flatnonzero(self.members)
                     mm = np.ix_(m, m)
                     tc = np.zeros((n, 4))
                     tc[m] = consensus.tight_commands(
-                        X[m], A[mm], self.desired_offsets(t)[m], self.frame, th0[m], V_h, self.sc.gains, gd,
+                        X[m], A[mm], off[mm], self.frame, th0[m], V_h[m], self.sc.gains, gd,
                         Xh=None if Xh is None else Xh[mm], heard=None if heard is None else heard[mm],
                         method=method)
         law, Fm = phase_laws(
@@ -603,9 +633,13 @@ class FleetGuidance:
                               V0, step, method=method)
         return cmd, T_star, res_events
 
-    def _commands_fused(self, t, ph, have, n_arr, V_h, fc, remaining, X, A, F, th0, Xh, heard, V0, step):
+    def _same_rows(self) -> bool:
+        """Every aircraft holds the same table (the last inbox was a perfect network's)."""
+        return self.machine.same_tables
+
+    def _commands_fused(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step):
         """:meth:`_commands_piecewise` in one compiled call (:mod:`assembly.guidance_kernel`), for the
-        whole fleet without the tactical layer: returns (cmd, T_star)."""
+        whole fleet without the tactical layer: returns (cmd, T_star (N,))."""
         if Xh is None:
             from assembly.topology import perfect_beliefs
 
@@ -615,16 +649,22 @@ class FleetGuidance:
         else:
             known = np.array(heard, dtype=np.bool_)
             np.fill_diagonal(known, True)
-        tight = have and self.machine.tight_start_s is not None  # the whole fleet is TIGHT or COMPLETE
-        off = np.ascontiguousarray(self.desired_offsets(t), dtype=float) if tight else self._zeros3
+        tight = have and (ph >= _TIGHT).any()
+        off = np.ascontiguousarray(self.desired_offsets_seen(t), dtype=float) if tight else self._zeros33
         nan = self._nan_n
         bank, head, fpa = (nan, nan, nan) if fc is None else (fc.bank_rad, fc.heading_rad, fc.flight_path_rad)
+        if have:
+            L_seen, en_seen = self._arrival_views(t)
+        else:
+            L_seen, en_seen = self._nan_nn, self._false_nn
         slew = V0 is not None
         cmd, T_star = self._command_step_kernel(
-            ph, have, n_arr, float(V_h), bank, head, fpa, np.ascontiguousarray(remaining, dtype=float),
-            self.machine.arrived, X, A, np.ascontiguousarray(Xh, dtype=float), known, off, th0, self._standby,
-            F, slew, V0 if slew else self._zeros_n, float(step), self._command_params)
-        return cmd, float(T_star)
+            ph, have, np.ascontiguousarray(n_arr, dtype=np.int64), np.ascontiguousarray(V_h, dtype=float),
+            bank, head, fpa, np.ascontiguousarray(L_seen, dtype=float), np.ascontiguousarray(en_seen),
+            self._same_rows(), self.machine.believed_arrived, X, A, np.ascontiguousarray(Xh, dtype=float),
+            known, off, th0, self._standby, F, slew, V0 if slew else self._zeros_n, float(step),
+            self._command_params)
+        return cmd, T_star
 
     def _resolve(self, t: float, X: np.ndarray, Xh, known: np.ndarray, law: np.ndarray):
         """The tactical layer (:mod:`assembly.avoidance`) on the phase laws: the flight-path angle of
@@ -646,15 +686,18 @@ class FleetGuidance:
             law[3, tn & ~bank_only] += res.turn_rad[tn & ~bank_only]
         return law, res.events
 
-    def desired_offsets(self, t: float) -> np.ndarray:
-        """Desired (forward, right, up) offsets at time t: loose until TIGHT, then compressed;
-        after a re-assignment (:meth:`set_members`) blended from the offsets of that time."""
-        t0 = self.machine.tight_start_s
-        if t0 is None:
-            out = self.loose_offsets_m.copy()
-        else:
-            out = consensus.compressed_offsets(self.loose_offsets_m, self.tight_offsets_m, t - t0,
-                                               self.compression_time_s)
+    def desired_offsets_seen(self, t: float) -> np.ndarray:
+        """(N, N, 3) desired (forward, right, up) offsets at time t, row i as aircraft i knows them:
+        loose until it enters TIGHT, then compressed on its own clock
+        (:attr:`PhaseMachine.tight_start_own_s`); after a re-assignment (:meth:`set_members`) blended
+        from the offsets of that time."""
+        n = self.n
+        t0 = self.machine.tight_start_own_s
+        out = np.empty((n, n, 3))
+        out[:] = self.loose_offsets_m
+        for c in np.unique(t0[np.isfinite(t0)]):  # rows by compression clock (one over a perfect network)
+            out[t0 == c] = consensus.compressed_offsets(self.loose_offsets_m, self.tight_offsets_m, t - c,
+                                                        self.compression_time_s)
         if self._reform is not None:
             tr, dur, start = self._reform
             w = float(consensus.smoothstep((t - tr) / dur))
@@ -663,3 +706,9 @@ class FleetGuidance:
             else:
                 out = (1.0 - w) * start + w * out
         return out
+
+    def desired_offsets(self, t: float) -> np.ndarray:
+        """(N, 3) each aircraft's own desired offset at time t (the diagonal of
+        :meth:`desired_offsets_seen`)."""
+        d = np.arange(self.n)
+        return self.desired_offsets_seen(t)[d, d]

@@ -4,11 +4,14 @@
 After the path follower and the phase machine, a guidance step forms each aircraft's
 command by the law of its phase and blends in the potential field (docs/model.md §9):
 
-1. the point-assembly speed: time-coordinated arrival
-   (:func:`assembly.consensus.coordinated_arrival_speed`) or V_h, and at least V_h once
-   someone has arrived;
-2. the accompanying speed V_ig2 = V_h - sum_{j arrived} a_ij K_V (V_i - V_hat_ij)
-   (:func:`assembly.consensus.accompany_speed`);
+1. the point-assembly speed: time-coordinated arrival on each aircraft's view
+   (:func:`assembly.consensus.coordinated_arrival_speed_seen`) or V_h, and at least V_h once
+   the aircraft knows that someone has arrived;
+2. the accompanying speed V_ig2 = V_h - sum_{j arrived} a_ij K_V (V_i - V_hat_ij), j over the
+   arrivals aircraft i knows of (:func:`assembly.consensus.accompany_speed`);
+
+V_h, the arrivals, the remaining path lengths and the compression clock are each aircraft's
+own view (its coordination table, :mod:`assembly.onboard.coordination`).
 3. the tight laws of Section 3.5 (:func:`assembly.consensus.tight_commands`);
 4. the phase laws (:func:`assembly.guidance.phase_laws`), the field's vector sum
    (:func:`assembly.guidance.blend_field`) and the bounds and speed slew
@@ -91,24 +94,27 @@ def pack_command_params(guidance) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, arrived, X, A, Xh, known,
-                        offsets, th0, standby, F, slew, V0, step, pk):
+def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining_seen, en_route_seen, same_rows,
+                        arrived, X, A, Xh, known, offsets, th0, standby, F, slew, V0, step, pk):
     """The commands of one guidance step from the phases: see the module docstring.
 
     Parameters
     ----------
     ph : (N,) int phases (after this step's transitions)
     have : bool, paths allocated
-    n_arrived : int, aircraft arrived
-    V_h : float, the Section 3.4 reference speed (m/s)
+    n_arrived : (N,) int, the members each aircraft knows to have arrived
+    V_h : (N,) each aircraft's Section 3.4 reference speed (m/s)
     bank, head, fpa : (N,) the path follower's bank (rad), vector-field heading (rad) and flight path (rad)
-    remaining : (N,) remaining path length (m)
-    arrived : (N,) bool
+    remaining_seen : (N, N) remaining path lengths as each aircraft knows them (m)
+    en_route_seen : (N, N) bool, the members each aircraft knows to be en route
+    same_rows : bool, the rows of the views are all the same (a perfect network)
+    arrived : (N, N) bool, ``[i, j]``: i knows that j has arrived
     X : (N, 12) fleet state
     A : (N, N) adjacency
     Xh : (N, N, 12) beliefs
     known : (N, N) bool, the links heard (diagonal True)
-    offsets : (N, 3) desired (forward, right, up) offsets (m; read in TIGHT and COMPLETE)
+    offsets : (N, N, 3) desired (forward, right, up) offsets, row i as i knows them (m; read in TIGHT and
+        COMPLETE)
     th0 : (N,) trim pitch (rad)
     standby : (3, N) STANDBY speed (m/s), heading (rad), altitude (m)
     F : (N, 3) repulsion (m/s)
@@ -119,7 +125,8 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, ar
 
     Returns
     -------
-    cmd (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd], T_star (s, 0 when nobody is en route)
+    cmd (N, 4) [V_cmd, phi_cmd, theta_cmd, psi_cmd], T_star (N,) (s, 0 where nobody is en route in the
+    aircraft's view)
     """
     n = ph.shape[0]
     pmin, pmax = ph[0], ph[0]
@@ -129,38 +136,47 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining, ar
     nan_n = np.full(n, np.nan)
     V_arr = nan_n
     V_acc = nan_n
-    T_star = 0.0
+    T_star = np.zeros(n)
     tc = np.zeros((n, 4))
     if have:
         if pmin <= _PA <= pmax:
             if pk[_COORD] != 0.0:
-                en = np.empty(n, dtype=np.bool_)
-                for i in range(n):
-                    en[i] = ph[i] == _PA
-                V_arr, T_star = coordinated_arrival_speed_kernel(remaining, en, pk[_VMIN], pk[_VMAX],
-                                                                 pk[_VPLAN])
+                V_arr = np.empty(n)
+                if same_rows:  # one view for all: the centralised law's
+                    V_row, T_0 = coordinated_arrival_speed_kernel(remaining_seen[0], en_route_seen[0],
+                                                                  pk[_VMIN], pk[_VMAX], pk[_VPLAN])
+                    for i in range(n):
+                        V_arr[i] = V_row[i]
+                        T_star[i] = T_0
+                else:
+                    for i in range(n):  # each aircraft's time-coordinated arrival on its own view
+                        V_row, T_i = coordinated_arrival_speed_kernel(remaining_seen[i], en_route_seen[i],
+                                                                      pk[_VMIN], pk[_VMAX], pk[_VPLAN])
+                        V_arr[i] = V_row[i]
+                        T_star[i] = T_i
             else:
-                V_arr = np.full(n, V_h)
-            if n_arrived > 0:
-                for i in range(n):
-                    V_arr[i] = max(V_arr[i], V_h)
+                V_arr = V_h.copy()
+            for i in range(n):
+                if n_arrived[i] > 0:
+                    V_arr[i] = max(V_arr[i], V_h[i])
         if pmin <= _ACC and pmax >= _HOLD:
             V_acc = np.empty(n)
             for i in range(n):
                 s = 0.0
                 for j in range(n):
-                    if arrived[j]:
+                    if arrived[i, j]:
                         s += A[i, j] * (X[i, _IV] - Xh[i, j, _IV])
-                V_acc[i] = V_h - pk[_KV] * s
+                V_acc[i] = V_h[i] - pk[_KV] * s
         if pmax >= _TIGHT:
-            oc = np.empty((n, 3))  # the offsets about their centre
-            for k in range(3):
-                m = 0.0
-                for i in range(n):
-                    m += offsets[i, k]
-                m /= n
-                for i in range(n):
-                    oc[i, k] = offsets[i, k] - m
+            oc = np.empty((n, n, 3))  # each row's offsets about their centre
+            for r in range(n):
+                for k in range(3):
+                    m = 0.0
+                    for i in range(n):
+                        m += offsets[r, i, k]
+                    m /= n
+                    for i in range(n):
+                        oc[r, i, k] = offsets[r, i, k] - m
             tc = tight_commands_kernel(X, Xh, A, known, oc, pk[_ORIGIN:_ORIGIN + 3], pk[_EX:_EX + 2],
                                        pk[_PSIL], pk[_THL], th0, V_h, pk[_KDD], pk[_KY], pk[_KPSI], pk[_KH],
                                        pk[_KTH], pk[_KPHI], pk[_KX], pk[_KV], pk[_UNIT], pk[_CENTRE] != 0.0,

@@ -49,9 +49,12 @@ from assembly.formation import assembly_points
 from assembly.ground_station import GroundStation
 from assembly.guidance import FleetGuidance
 from assembly.mission_outputs import DeferredInterrupt, write_outputs
+from assembly.onboard.coordination import COORD
 from assembly.phases import Phase
 from assembly.recorder import GrowingArray, Recorder
+from assembly.relay import TableRelay
 from assembly.scenario import MAX_DURATION_S, Scenario
+from assembly.sensors import NAVIGATION_STREAM, NavigationSensors
 from assembly.stretch import stretch_paths
 from assembly.topology_field import pack_field_params, topology_and_field
 from simbase.angles import wrap_pi
@@ -154,11 +157,16 @@ class Mission:
                         Network(sc.comms, n, np.random.SeedSequence(options.seed, spawn_key=(2,)),
                                 r.guidance_dt_s, method=options.method))
         self._graph_log: list[tuple[float, float, int]] = []
+        self.sensors = (None if sc.navigation.is_perfect else NavigationSensors(
+            sc.navigation, n, np.random.SeedSequence(options.seed, spawn_key=(NAVIGATION_STREAM,))))
         self.kinematic_w1 = bool(getattr(self.fdm, "supports_kinematic_disturbance", False))
         self.injector = DisturbanceInjector(self.disturbance, self.params.inertia_kgm2, n)
         self.inner = InnerLoop(n, self.params, self.dt_control, gains=self.gains, use_eso=options.eso)
         self.method = options.method
-        self.guidance = FleetGuidance(sc, method=options.method)
+        # each aircraft's coordination table rides on its state messages (assembly.relay)
+        self.relay = (None if self.network is None else
+                      TableRelay(self.network, n, COORD.size))
+        self.guidance = FleetGuidance(sc, method=options.method, relay=self.relay)
         self.strategic_plan = None  # the layered method's strategic plan, once the paths are allocated
         self._transit_s = np.zeros(n)  # planned time of each aircraft in a transit layer, s
         self.rng = np.random.default_rng(options.seed)
@@ -217,8 +225,10 @@ class Mission:
         Xm[:, RATES] += self.disturbance.rate_sensor_rps(t)
         return Xm
 
-    def _allocate(self, t: float, X: np.ndarray) -> list:
-        """Assembly points from M0 and the loose offsets, allocation, Dubins paths (Section 3.3)."""
+    def _allocate(self, t: float, X: np.ndarray, received: np.ndarray | None = None) -> list:
+        """Assembly points from M0 and the loose offsets, allocation, Dubins paths (Section 3.3), at the
+        ground station; ``received`` (N,) bool: the aircraft that have its assignment message now (the
+        others start POINT_ASSEMBLY when theirs arrives)."""
         sc, f = self.sc, self.sc.formation
         self.points_m = assembly_points(f.reference_point_m, f.loose_offsets_m, f.heading_rad, self.n)
         pos = X[:, [S.x, S.y, S.h]]
@@ -239,7 +249,7 @@ class Mission:
         events += stretch_events
         profiles, strategic_events = self._strategic_layers(t, X, self.paths)
         events += strategic_events
-        events += self.guidance.start_assembly(t, self.paths, res.assignment, profiles)
+        events += self.guidance.start_assembly(t, self.paths, res.assignment, profiles, aircraft=received)
         return events
 
     def _stretch(self, t: float, paths):
@@ -401,8 +411,17 @@ class Mission:
                 self.recorder.events_from(events)
                 return True
             if self.ground.ready:
-                events += self._allocate(t, X)
+                got_events, got = self.ground.deliver_assignment(t)
+                events += self._allocate(t, X, got)
+                events += got_events
+        elif self.ground.assignment_pending:  # the assignment message still on its way to some
+            got_events, got = self.ground.deliver_assignment(t)
+            events += got_events
+            if got.any():
+                events += self.guidance.start_aircraft(t, got)
         X = self._navigation_state(X)  # what the guidance laws read (ground speed and course in wind)
+        if self.sensors is not None:  # [navigation] noise: what each aircraft's own sensors tell it
+            X = self.sensors.measure(X)
         Xh, heard, net_events = self._beliefs(t, X)
         events += net_events
         if self.loss is not None and self.loss.started:  # after a fault: survivors, obstacles (assembly.loss)

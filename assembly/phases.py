@@ -1,34 +1,49 @@
-"""The per-aircraft phase machine of the assembly mission (Sections 2.1, 3.3-3.5).
+"""The per-aircraft phase machine of the assembly mission (Sections 2.1, 3.3-3.5), run onboard.
 
+Every aircraft runs its own machine: its phase, its timers and its compression clock change
+on its own navigation state and on what it has heard (its coordination table,
+:mod:`assembly.onboard.coordination`), never on the fleet's true state (docs/model.md,
+"Onboard autonomy"). The arrays below hold the whole fleet, row i being aircraft i's machine.
 Phases advance one way only; each transition is an event ``(t_s, aircraft, event, detail)``
 returned by :meth:`PhaseMachine.update` (aircraft 1..N as in the paper; 0 = the fleet).
-The fleet phase is the least advanced aircraft's.
 
-    STANDBY --start_assembly--> POINT_ASSEMBLY --arrived--> HOLDING (some still en route)
-    HOLDING / POINT_ASSEMBLY --all arrived--> ACCOMPANYING
-    ACCOMPANYING (every aircraft) --speed spread < accompany_settle_speed_mps for
-        accompany_settle_time_s--> TIGHT (all together)
-    TIGHT --compression done and RMS error < complete_position_error_m and
-        speed spread < complete_speed_spread_mps for complete_hold_s--> COMPLETE
+    STANDBY --start_assembly--> POINT_ASSEMBLY --own arrival--> HOLDING
+    HOLDING / POINT_ASSEMBLY --it knows that every member has arrived--> ACCOMPANYING
+    ACCOMPANYING --the speed spread it sees < accompany_settle_speed_mps for
+        accompany_settle_time_s, or it hears that a member is TIGHT--> TIGHT
+    TIGHT --compressed on its own clock, the formation error and speed spread it sees below
+        complete_position_error_m and complete_speed_spread_mps for complete_hold_s, or it
+        hears that a member has completed--> COMPLETE
+
+What an aircraft sees of the others is its table: their arrivals, phases, compression starts,
+positions (dead-reckoned by their age) and speeds, as the newest reports that reached it,
+directly or by relay. An aircraft entering TIGHT on hearing of another takes the earliest
+compression start it has heard, so the fleet compresses on one clock up to the delays. Over
+a perfect network every aircraft hears every report of the step in that step, so all
+aircraft decide alike, at the same step, as one fleet-wide machine would.
+
+The fleet phase (the least advanced member's), the fleet phase start times and the "complete"
+event of the whole formation are the observer's record, not an onboard decision.
 
 Members (the project's loss handling, :meth:`PhaseMachine.set_members`): after a loss only the
-survivors are members. Every rule above then reads the members only (arrivals, "all arrived",
-the speed spread, the formation error, the fleet phase); the phases of the others are kept as
-they were. Survivors that had completed go back to TIGHT (COMPLETE -> TIGHT, re-forming) and
-complete again once the re-formed formation holds; the completion also waits for the end of
-the re-forming blend (``reform_until_s``).
+survivors are members, a fact every survivor learns from the ground station's loss notice.
+Every rule above then counts the members only; the phases of the others are kept as they were.
+Survivors that had completed go back to TIGHT (COMPLETE -> TIGHT, re-forming) and complete
+again once the re-formed formation holds; reports of COMPLETE written before the switch no
+longer count, and the completion also waits for the end of the re-forming blend
+(``reform_until_s``).
 """
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import Callable
 
-import numba
 import numpy as np
 
-from aircraft import S
 from assembly import consensus
+from assembly.onboard import coordination as co
 
-__all__ = ["Phase", "Event", "PhaseMachine", "phase_scan", "phase_scan_kernel"]
+__all__ = ["Phase", "Event", "PhaseMachine"]
 
 
 class Phase(IntEnum):
@@ -42,22 +57,31 @@ class Phase(IntEnum):
 
 Event = tuple  # (t_s: float, aircraft: int (0 = fleet), event: str, detail: str)
 
+_PA = int(Phase.POINT_ASSEMBLY)
+_HOLD = int(Phase.HOLDING)
+_ACC = int(Phase.ACCOMPANYING)
+_TIGHT = int(Phase.TIGHT)
+_COMPLETE = int(Phase.COMPLETE)
+_PHASE, _TSTART, _SPEED, _STAMP = co.COORD.phase, co.COORD.tight_start_s, co.COORD.speed_mps, co.COORD.stamp_s
+
 
 class PhaseMachine:
-    """Phase of every aircraft, arrival times, phase start times and the settle timers.
+    """Every aircraft's phase machine: phases, arrival times, timers, compression clocks, tables.
 
     Parameters
     ----------
     n : int, number of aircraft
-    scenario : ``assembly.scenario.Scenario`` (uses ``phases``, ``formation``)
-    method : {"numba", "numpy"}, the fleet scan (:func:`phase_scan`)
+    scenario : ``assembly.scenario.Scenario`` (uses ``phases``, ``formation``, ``wind``)
+    method : {"numba", "numpy"}, the kernels of the table merge and the formation error
 
     Attributes
     ----------
     phase : (N,) int array of :class:`Phase`
-    arrival_time_s : (N,) float, NaN until the aircraft arrives at its assembly point
+    arrival_time_s : (N,) float, NaN until the aircraft arrives at its assembly point (own sensing)
     phase_start_s : (N, len(Phase)) float, NaN for phases not (yet) entered
-    fleet_phase_start_s : dict Phase -> float, when the fleet phase first reached each phase
+    tight_start_own_s : (N,) float, each aircraft's compression start (NaN before TIGHT)
+    table : (N, N, COORD.size), each aircraft's coordination table (row i: what i knows)
+    fleet_phase_start_s : dict Phase -> float, when the fleet phase first reached each phase (record)
     """
 
     def __init__(self, n: int, scenario, method: str = "numba"):
@@ -67,46 +91,59 @@ class PhaseMachine:
         if int(n) != scenario.n:
             raise ValueError(f"PhaseMachine: n = {n} but scenario {scenario.name!r} "
                              f"has {scenario.n} aircraft")
-        self.n = int(n)
+        self.n = n = int(n)
         self.cfg = scenario.phases
         self.formation = scenario.formation
         self.compression_time_s = scenario.compression_time_s  # docs/model.md §9.4
-        self.phase = np.full(self.n, int(Phase.STANDBY))
-        self.arrival_time_s = np.full(self.n, np.nan)
-        self.phase_start_s = np.full((self.n, len(Phase)), np.nan)
+        self.phase = np.full(n, int(Phase.STANDBY))
+        self.arrival_time_s = np.full(n, np.nan)
+        self.phase_start_s = np.full((n, len(Phase)), np.nan)
+        self.tight_start_own_s = np.full(n, np.nan)
+        self.table = co.empty_table(n)
         self.fleet_phase_start_s: dict[Phase, float] = {}
-        self._settle_since_s: float | None = None
-        self._complete_since_s: float | None = None
+        self._settle_since_s = np.full(n, np.nan)
+        self._complete_since_s = np.full(n, np.nan)
         self._fleet_phase = Phase.STANDBY
         avg = scenario.phases.speed_average_s
-        if avg is None:  # turbulence makes the instantaneous speeds of the aircraft differ at random
+        if avg is None:  # turbulence or speed noise makes the instantaneous speeds differ at random
             w = scenario.wind
-            avg = 5.0 if (w.severity != "none") else 0.0
+            avg = 5.0 if (w.severity != "none" or scenario.navigation.speed_noise_mps > 0.0) else 0.0
         self.speed_average_s = float(avg)
-        self._V_avg: np.ndarray | None = None
+        self._V_avg: np.ndarray | None = None  # (N, N): row i, the filtered speeds aircraft i sees
         self._t_prev: float | None = None
         self.tight_offsets_m = np.asarray(scenario.formation.tight_offsets_m, dtype=float).copy()
-        self.members = np.ones(self.n, dtype=bool)  # aircraft in the formation (all until a loss)
-        self._all = True
+        self.members = np.ones(n, dtype=bool)  # aircraft in the formation (all until a loss)
         self.reform_until_s = -np.inf  # completion waits for the survivors' re-forming blend
+        self._reformed_at_s = -np.inf  # reports of COMPLETE older than this are of the old formation
         self.completions_s: list[float] = []  # every time the formation completed (again after a loss)
+        self.same_tables = True  # every row of the table is the same (the last inbox was a perfect network's)
+        self._frame = consensus.track_frame(self.formation.track_point_a_m, self.formation.track_point_b_m)
 
     # ------------------------------------------------------------------ queries
     @property
     def fleet_phase(self) -> Phase:
-        """The least advanced member's phase."""
-        return Phase(int(self.phase.min() if self._all else self.phase[self.members].min()))
+        """The least advanced member's phase (the observer's record)."""
+        return Phase(int(self.phase[self.members].min()))
 
     @property
     def arrived(self) -> np.ndarray:
-        """(N,) bool: has reached its assembly point."""
+        """(N,) bool: has reached its assembly point (its own sensing)."""
         return np.isfinite(self.arrival_time_s)
 
     @property
+    def believed_arrived(self) -> np.ndarray:
+        """(N, N) bool: ``[i, k]`` aircraft i knows that aircraft k has arrived."""
+        return co.believed_arrived(self.table)
+
+    @property
     def n_arrived(self) -> int:
-        """Members that have reached their assembly points."""
-        a = np.isfinite(self.arrival_time_s)
-        return int(a.sum() if self._all else a[self.members].sum())
+        """Members that have reached their assembly points (the observer's count)."""
+        return int(np.isfinite(self.arrival_time_s)[self.members].sum())
+
+    @property
+    def n_arrived_believed(self) -> np.ndarray:
+        """(N,) int: the members each aircraft knows to have arrived."""
+        return (co.believed_arrived(self.table) & self.members[None, :]).sum(axis=1)
 
     @property
     def n_members(self) -> int:
@@ -114,6 +151,8 @@ class PhaseMachine:
 
     @property
     def tight_start_s(self) -> float | None:
+        """When the fleet phase reached TIGHT (the record; each aircraft's own clock:
+        :attr:`tight_start_own_s`)."""
         return self.fleet_phase_start_s.get(Phase.TIGHT)
 
     def mask(self, *phases: Phase) -> np.ndarray:
@@ -121,19 +160,17 @@ class PhaseMachine:
         return np.isin(self.phase, [int(p) for p in phases])
 
     # ------------------------------------------------------------------ transitions
-    def _set(self, t: float, idx: np.ndarray, new: Phase, events: list) -> None:
-        if not idx.any():
-            return
+    def _set(self, t: float, idx: np.ndarray, new: Phase, events: list, why: str = "") -> None:
         for i in np.flatnonzero(idx):
             old = Phase(int(self.phase[i]))
             if old >= new:
                 continue
             self.phase[i] = int(new)
             self.phase_start_s[i, int(new)] = t
-            events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}"))
+            events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}{why}"))
 
-    def _fleet_events(self, t: float, events: list, fp: int | None = None) -> None:
-        fp = int(self.fleet_phase) if fp is None else fp
+    def _fleet_events(self, t: float, events: list) -> None:
+        fp = int(self.fleet_phase)
         if fp <= self._fleet_phase:
             return
         while self._fleet_phase < fp:  # one event per fleet phase entered, in order
@@ -143,7 +180,7 @@ class PhaseMachine:
             self.fleet_phase_start_s[self._fleet_phase] = t
             events.append((t, 0, "fleet_phase", self._fleet_phase.name))
 
-    def start_assembly(self, t: float, assignment=None) -> list[Event]:
+    def start_assembly(self, t: float, assignment=None, aircraft=None) -> list[Event]:
         """Assembly command acknowledged and points allocated: STANDBY -> POINT_ASSEMBLY.
 
         Parameters
@@ -151,82 +188,147 @@ class PhaseMachine:
         t : float, s, the time of the start (of the events)
         assignment : (N,) int, 0-based point of each aircraft (None = identity). The
             formation offsets are listed per POINT; aircraft i's offset is that of its point.
+        aircraft : (N,) bool, optional, the aircraft that have the ground station's assignment
+            message (None: all); the others start on :meth:`start_aircraft`
         """
         if assignment is not None:
             a = np.asarray(assignment, dtype=int)
             if sorted(a.tolist()) != list(range(self.n)):
                 raise ValueError(f"assignment {a.tolist()}: expected a permutation of 0..{self.n - 1}")
             self.tight_offsets_m = np.asarray(self.formation.tight_offsets_m, dtype=float)[a]
+        return self.start_aircraft(t, np.ones(self.n, dtype=bool) if aircraft is None else aircraft)
+
+    def start_aircraft(self, t: float, aircraft) -> list[Event]:
+        """``aircraft`` (N,) bool have the assignment message now: STANDBY -> POINT_ASSEMBLY."""
         events: list = []
-        self._set(t, self.phase == Phase.STANDBY, Phase.POINT_ASSEMBLY, events)
+        self._set(t, (self.phase == Phase.STANDBY) & np.asarray(aircraft, dtype=bool), Phase.POINT_ASSEMBLY,
+                  events)
         self._fleet_events(t, events)
         return events
 
     def update(self, t: float, X: np.ndarray, remaining_length_m: np.ndarray,
-               distance_to_point_m: np.ndarray, frame: consensus.TrackFrame | None = None) -> list[Event]:
-        """Advance the phases at time ``t``.
+               distance_to_point_m: np.ndarray, frame: consensus.TrackFrame | None = None,
+               relay: Callable | None = None) -> list[Event]:
+        """Advance every aircraft's machine at time ``t``.
+
+        1. Each aircraft senses its own arrival (its distance to its point, its remaining path).
+        2. It writes its own entry and sends its table: ``relay(t, table)`` returns the
+           :class:`~assembly.onboard.coordination.Inbox` of what reached each aircraft (None:
+           a perfect network, every table of this step reaches everyone in this step).
+        3. It merges what it received, and decides on its own state and its table.
 
         Parameters
         ----------
         t : float, s
-        X : (N, 12) fleet state
-        remaining_length_m : (N,) remaining Dubins path length, m (ignored once arrived)
-        distance_to_point_m : (N,) 3-D distance to the allocated assembly point, m
-        frame : TrackFrame of the track A -> B, optional (built from the scenario when None)
+        X : (N, 12) own navigation states (row i: aircraft i's)
+        remaining_length_m : (N,) own remaining Dubins path length, m (ignored once arrived)
+        distance_to_point_m : (N,) own 3-D distance to the allocated assembly point, m
+        frame : TrackFrame of the track A -> B, optional (the scenario's when None)
+        relay : callable ``(t, table) -> Inbox``, optional: the message layer
 
         Returns
         -------
         list of events ``(t, aircraft, event, detail)``; each transition is reported once.
         """
-        L = np.ascontiguousarray(remaining_length_m, dtype=float)
-        d = np.ascontiguousarray(distance_to_point_m, dtype=float)
+        L = np.asarray(remaining_length_m, dtype=float)
+        d = np.asarray(distance_to_point_m, dtype=float)
         events: list = []
         t = float(t)
-        ph = self.phase
-        V = np.ascontiguousarray(X[:, S.V])
-        if self._all:
-            pmin, pmax, now, all_arrived, spread = phase_scan(
-                ph, d, L, self.arrival_time_s, V, float(self.cfg.arrival_radius_m),
-                float(self.cfg.path_end_tolerance_m), method=self.method)
-        else:  # the same scan over the members only
-            m = np.flatnonzero(self.members)
-            pmin, pmax, now_m, all_arrived, spread = phase_scan(
-                np.ascontiguousarray(ph[m]), np.ascontiguousarray(d[m]), np.ascontiguousarray(L[m]),
-                np.ascontiguousarray(self.arrival_time_s[m]), np.ascontiguousarray(V[m]),
-                float(self.cfg.arrival_radius_m), float(self.cfg.path_end_tolerance_m), method=self.method)
-            now = np.zeros(self.n, dtype=bool)
-            now[m] = now_m
-        if self.speed_average_s > 0.0:  # the spread of the low-pass filtered speeds
-            if self._V_avg is None:
-                self._V_avg = V.copy()
-            else:
-                self._V_avg += min((t - self._t_prev) / self.speed_average_s, 1.0) * (V - self._V_avg)
-            self._t_prev = t
-            Va = self._V_avg if self._all else self._V_avg[self.members]
-            spread = float(Va.max() - Va.min())
-        any_now = pmin <= _PA <= pmax and bool(now.any())
-        if any_now:
-            for i in np.flatnonzero(now):  # Section 3.3: arrival within the radius, or at the path's end
-                self.arrival_time_s[i] = t
-                events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path "
-                                                         f"{max(L[i], 0.0):.1f} m, "
-                                                         f"{self.n_arrived} of {self.n_members} arrived"))
-        if pmin >= _ACC:
-            pass  # everyone arrived and already accompanying or beyond: no transition here
-        elif all_arrived:  # Section 3.4: all arrived -> the accompanying phase for everyone
-            self._set(t, (ph < _ACC) & self.members, Phase.ACCOMPANYING, events)
-        elif any_now:
-            self._set(t, now, Phase.HOLDING, events)
-        if events:
-            phm = ph if self._all else ph[self.members]
-            pmin, pmax = int(phm.min()), int(phm.max())
-        if pmin == pmax == _ACC:
-            self._settle(t, spread, events)
-        elif pmin == pmax == _TIGHT:
-            self._completion(t, X, spread, events, frame)
-        # the fleet phase is the members' least advanced: pmin, unless this step's events changed it
-        self._fleet_events(t, events, fp=None if events else pmin)
+        ph, mem, cfg = self.phase, self.members, self.cfg
+        # 1. own arrivals (Section 3.3: within the radius, or at the path's end)
+        now = mem & (ph == _PA) & ((d <= cfg.arrival_radius_m) | (L <= cfg.path_end_tolerance_m))
+        for i in np.flatnonzero(now):
+            self.arrival_time_s[i] = t
+            events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path "
+                                                     f"{max(L[i], 0.0):.1f} m, "
+                                                     f"{self.n_arrived} of {self.n_members} arrived"))
+        # 2. own entries out, what arrived in
+        T = self.table
+        co.write_own(T, t, X, ph, self.arrival_time_s, L, self.tight_start_own_s)
+        inbox = co.broadcast_inbox(T) if relay is None else relay(t, T)
+        co.merge(T, inbox, method=self.method)
+        self.same_tables = bool(inbox.broadcast)
+        # 3. decisions, each on the own table
+        all_arrived = (co.believed_arrived(T) | ~mem[None, :]).all(axis=1)
+        to_acc = mem & (ph < _ACC) & np.isfinite(self.arrival_time_s) & all_arrived  # Section 3.4
+        to_hold = now & ~to_acc
+        for i in np.flatnonzero(to_acc | to_hold):
+            self._set(t, np.arange(self.n) == i, Phase.ACCOMPANYING if to_acc[i] else Phase.HOLDING, events)
+        V_seen = self._speeds_seen(t, T)
+        spread = np.max(V_seen[:, mem], axis=1) - np.min(V_seen[:, mem], axis=1)  # (N,): NaN if any unknown
+        if (ph[mem] == _ACC).any():
+            self._settle(t, T, spread, events)
+        if (ph[mem] == _TIGHT).any():
+            self._completion(t, T, spread, inbox.broadcast, events, frame)
+        self._fleet_events(t, events)
         return events
+
+    def _speeds_seen(self, t: float, T: np.ndarray) -> np.ndarray:
+        """(N, N) m/s: the speeds each aircraft sees (low-pass filtered when speed_average_s > 0)."""
+        V = T[:, :, _SPEED]
+        if self.speed_average_s <= 0.0:
+            return V
+        if self._V_avg is None:
+            self._V_avg = V.copy()
+        else:
+            self._V_avg += min((t - self._t_prev) / self.speed_average_s, 1.0) * (V - self._V_avg)
+            fresh = np.isnan(self._V_avg) & np.isfinite(V)  # heard of for the first time
+            self._V_avg[fresh] = V[fresh]
+        self._t_prev = t
+        return self._V_avg
+
+    def _heard(self, T: np.ndarray, phase: int, after_s: float = -np.inf) -> np.ndarray:
+        """(N, N) bool: ``[i, k]`` i has a report of member k in ``phase`` or beyond, written at or
+        after ``after_s``."""
+        return (T[:, :, _PHASE] >= phase) & (T[:, :, _STAMP] >= after_s) & self.members[None, :]
+
+    def _settle(self, t: float, T: np.ndarray, spread: np.ndarray, events: list) -> None:
+        """ACCOMPANYING -> TIGHT: the settle test on the speeds each aircraft sees (Section 3.4), or a
+        report that a member is TIGHT (then the earliest compression start heard)."""
+        acc = self.members & (self.phase == _ACC)
+        ok = acc & (spread < self.cfg.accompany_settle_speed_mps)
+        since = self._settle_since_s
+        since[:] = np.where(ok, np.where(np.isnan(since), t, since), np.nan)
+        settled = ok & (t - since >= self.cfg.accompany_settle_time_s)
+        told = self._heard(T, _TIGHT)
+        heard_start = np.where(told, T[:, :, _TSTART], np.inf).min(axis=1)
+        go = acc & (settled | told.any(axis=1))
+        if not go.any():
+            return
+        self.tight_start_own_s[go] = np.minimum(np.where(settled, t, np.inf), heard_start)[go]
+        self._set(t, go, Phase.TIGHT, events)
+
+    def _completion(self, t: float, T: np.ndarray, spread: np.ndarray, same_rows: bool, events: list,
+                    frame: consensus.TrackFrame | None) -> None:
+        """TIGHT -> COMPLETE: compressed on the own clock, on the offsets and at a common speed as the
+        aircraft sees them, held; or a report that a member has completed this formation."""
+        frame = self._frame if frame is None else frame
+        tight = self.members & (self.phase == _TIGHT)
+        m = self.members
+        rms = np.full(self.n, np.inf)
+        P = co.believed_positions(T, t)
+        rows = np.flatnonzero(tight)
+        for i in rows[:1] if same_rows else rows:  # rows identical over a perfect network: once
+            rms[i] = consensus.track_formation_rms(np.ascontiguousarray(P[i, m]), frame,
+                                                   self.tight_offsets_m[m], method=self.method)
+        if same_rows:
+            rms[rows] = rms[rows[0]]
+        ok = (tight & (t - self.tight_start_own_s >= self.compression_time_s)
+              & (rms < self.cfg.complete_position_error_m) & (spread < self.cfg.complete_speed_spread_mps)
+              & (t >= self.reform_until_s))
+        since = self._complete_since_s
+        since[:] = np.where(ok, np.where(np.isnan(since), t, since), np.nan)
+        held = ok & (t - since >= self.cfg.complete_hold_s)
+        told = self._heard(T, _COMPLETE, self._reformed_at_s).any(axis=1)
+        go = tight & (held | told)
+        if not go.any():
+            return
+        self._set(t, go, Phase.COMPLETE, events)
+        if (self.phase[m] == _COMPLETE).all():  # the record: the whole formation has completed
+            first = int(np.flatnonzero(held)[0]) if held.any() else int(rows[0])
+            self.completions_s.append(t)
+            events.append((t, 0, "complete",
+                           f"formation RMS error {rms[first]:.2f} m, speed spread {spread[first]:.3f} m/s"))
 
     def set_members(self, t: float, members: np.ndarray, tight_offsets_m: np.ndarray | None = None,
                     reform_until_s: float | None = None) -> list[Event]:
@@ -249,19 +351,19 @@ class PhaseMachine:
             raise ValueError(f"set_members: {members.tolist()}; expected a non-empty subset of the members "
                              f"{self.members.tolist()}")
         self.members = members
-        self._all = bool(members.all())
         if tight_offsets_m is not None:
             self.tight_offsets_m = np.asarray(tight_offsets_m, dtype=float).copy()
         if reform_until_s is not None:
             self.reform_until_s = float(reform_until_s)
+        self._reformed_at_s = float(t)
         events: list = []
-        back = members & (self.phase == int(Phase.COMPLETE))
+        back = members & (self.phase == _COMPLETE)
         for i in np.flatnonzero(back):
-            self.phase[i] = int(Phase.TIGHT)
+            self.phase[i] = _TIGHT
             events.append((t, int(i) + 1, "phase", "COMPLETE -> TIGHT (re-forming without the lost "
                                                    "aircraft)"))
-        self._complete_since_s = None
-        self._settle_since_s = None
+        self._complete_since_s[:] = np.nan
+        self._settle_since_s[:] = np.nan
         fp = self.fleet_phase
         if fp < self._fleet_phase:  # the survivors re-form: the fleet is back in TIGHT
             self._fleet_phase = fp
@@ -269,101 +371,3 @@ class PhaseMachine:
             events.append((t, 0, "fleet_phase", f"{fp.name} (re-forming)"))
         self._fleet_events(t, events)
         return events
-
-    def _settle(self, t: float, spread: float, events: list) -> None:
-        """ACCOMPANYING -> TIGHT once the speed spread has stayed below the settle bound (Section 3.4)."""
-        if spread < self.cfg.accompany_settle_speed_mps:
-            if self._settle_since_s is None:
-                self._settle_since_s = t
-            if t - self._settle_since_s >= self.cfg.accompany_settle_time_s:
-                self._set(t, self.members, Phase.TIGHT, events)
-        else:
-            self._settle_since_s = None
-
-    def _completion(self, t: float, X: np.ndarray, spread: float, events: list,
-                    frame: consensus.TrackFrame | None) -> None:
-        """TIGHT -> COMPLETE once compressed, on the offsets and at a common speed (held)."""
-        f = self.formation
-        if frame is None:
-            frame = consensus.track_frame(f.track_point_a_m, f.track_point_b_m)
-        if self._all:
-            rms = consensus.track_formation_rms(X[:, S.x:S.h + 1], frame, self.tight_offsets_m,
-                                                method=self.method)
-        else:
-            m = self.members
-            rms = consensus.track_formation_rms(X[m, S.x:S.h + 1], frame, self.tight_offsets_m[m],
-                                                method=self.method)
-        t0 = self.fleet_phase_start_s.get(Phase.TIGHT, t)
-        ok = (t - t0 >= self.compression_time_s and rms < self.cfg.complete_position_error_m
-              and spread < self.cfg.complete_speed_spread_mps and t >= self.reform_until_s)
-        if ok:
-            if self._complete_since_s is None:
-                self._complete_since_s = t
-            if t - self._complete_since_s >= self.cfg.complete_hold_s:
-                self._set(t, self.members, Phase.COMPLETE, events)
-                self.completions_s.append(t)
-                events.append((t, 0, "complete",
-                               f"formation RMS error {rms:.2f} m, speed spread {spread:.3f} m/s"))
-        else:
-            self._complete_since_s = None
-
-
-
-def phase_scan(ph, d, L, arrival, V, radius, tol, method: str = "numba"):
-    """One pass over the fleet for :meth:`PhaseMachine.update`.
-
-    Parameters
-    ----------
-    ph : (N,) int phases
-    d : (N,) distance to the point (m)
-    L : (N,) remaining path (m)
-    arrival : (N,) arrival times (NaN: not arrived)
-    V : (N,) airspeeds (m/s)
-    radius : float, arrival radius (m)
-    tol : float, path-end tolerance (m)
-    method : {"numba", "numpy"}
-
-    Returns
-    -------
-    (phase min, phase max, arrivals now (N,) bool: in POINT_ASSEMBLY and within ``radius``
-    of the point or ``tol`` of the path's end, whether everyone has arrived counting those,
-    max(V) - min(V) (NaN if any V is NaN)).
-    """
-    if method == "numba":
-        return phase_scan_kernel(ph, d, L, arrival, V, radius, tol)
-    if method != "numpy":
-        raise ValueError(f"phase_scan method = {method!r}; expected 'numba' or 'numpy'")
-    now = (ph == _PA) & ((d <= radius) | (L <= tol))
-    all_arrived = bool(np.all(np.isfinite(arrival) | now))
-    return int(ph.min()), int(ph.max()), now, all_arrived, float(V.max() - V.min())
-
-
-@numba.njit(cache=True)
-def phase_scan_kernel(ph, d, L, arrival, V, radius, tol):
-    """numba twin of :func:`phase_scan`."""
-    n = ph.shape[0]
-    lo, hi = ph[0], ph[0]
-    now = np.zeros(n, dtype=np.bool_)
-    all_arrived = True
-    vmax, vmin = V[0], V[0]
-    nan = False
-    for i in range(n):
-        p = ph[i]
-        lo = p if p < lo else lo
-        hi = p if p > hi else hi
-        if p == _PA and (d[i] <= radius or L[i] <= tol):
-            now[i] = True
-        if not (np.isfinite(arrival[i]) or now[i]):
-            all_arrived = False
-        v = V[i]
-        if v != v:
-            nan = True
-        vmax = v if v > vmax else vmax
-        vmin = v if v < vmin else vmin
-    spread = np.nan if nan else vmax - vmin
-    return int(lo), int(hi), now, all_arrived, spread
-
-
-_PA = int(Phase.POINT_ASSEMBLY)
-_ACC = int(Phase.ACCOMPANYING)
-_TIGHT = int(Phase.TIGHT)

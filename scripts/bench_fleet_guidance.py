@@ -49,6 +49,7 @@ def bench(n: int, reps: int = 200) -> dict:
         if label == "tight":
             g.machine.phase[:] = int(Phase.TIGHT)
             g.machine.fleet_phase_start_s[Phase.TIGHT] = 0.0
+            g.machine.tight_start_own_s[:] = 0.0
         g.step(0.1, X, topo.A, F)
         t0 = time.perf_counter()
         for r in range(reps):
@@ -80,6 +81,7 @@ def bench_whole(n: int, reps: int = 200) -> dict:
         if label == "tight":
             g.machine.phase[:] = int(Phase.TIGHT)
             g.machine.fleet_phase_start_s[Phase.TIGHT] = 0.0
+            g.machine.tight_start_own_s[:] = 0.0
 
         def one(t):
             Xh = topology.perfect_beliefs(X)

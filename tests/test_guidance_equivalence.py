@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from assembly import allocation, apf, consensus, dubins, formation, guidance, phases, topology
+from assembly import allocation, apf, consensus, dubins, formation, guidance, topology
 from assembly import kinematic_fleet as kf
 from assembly import path_following as pf
 from assembly import topology_field as tfm
@@ -201,7 +201,7 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
         a, b = out["numba"], out["numpy"]
         assert a.events == b.events, t
         assert close(a.cmd, b.cmd, rtol=1e-12, atol=1e-9), (t, a.cmd - b.cmd)
-        assert close(a.T_star_s, b.T_star_s) and a.V_h_mps == b.V_h_mps
+        assert close(a.T_star_s, b.T_star_s) and np.array_equal(a.V_h_mps, b.V_h_mps)
         assert close(a.remaining_m, b.remaining_m)
         assert np.array_equal(gs["numba"].phase, gs["numpy"].phase)
         seen.update(int(q) for q in gs["numba"].phase)
@@ -240,18 +240,6 @@ def test_blend_phase_laws_and_finish_kernels_match_their_references(n):
                 a[0], a[1], a[2], Fm, law, args[14], 130.0, 170.0, 0.17, prev, 0.1,
                 method=m) for m in ("numba", "numpy"))
             assert close(ca, cb)
-
-
-@SIZES
-def test_phase_scan_kernel_matches_phase_scan(n):
-    rng = np.random.default_rng(400 + n)
-    for _ in range(50):
-        ph = rng.integers(0, 6, n)
-        d, L = rng.uniform(0, 1000, n), rng.uniform(-5, 5000, n)
-        arrival = np.where(rng.uniform(size=n) < 0.5, rng.uniform(0, 100, n), np.nan)
-        V = rng.uniform(120, 180, n)
-        a, b = (phases.phase_scan(ph, d, L, arrival, V, 300.0, 1.0, method=m) for m in ("numba", "numpy"))
-        assert a[:2] == b[:2] and np.array_equal(a[2], b[2]) and a[3] == b[3] and close(a[4], b[4])
 
 
 def test_the_same_path_twice_gives_the_same_bits(paper, tmp_path):

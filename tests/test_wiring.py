@@ -319,6 +319,7 @@ def guidance(doc_json: str) -> dict:
     # correction saturates laterally, not vertically), slot errors of tens of metres, headings apart
     mach.phase[:] = int(Phase.TIGHT)
     mach.fleet_phase_start_s[Phase.TIGHT] = 100.0 - 30.0
+    mach.tight_start_own_s[:] = 100.0 - 30.0  # every aircraft's own compression clock
     off = g.desired_offsets(100.0)
     err = np.array([0.0, 200.0, 30.0]) + np.array(
         [[0.0, 0.0, 0.0], [40.0, -20.0, 10.0], [-30.0, 15.0, -80.0], [15.0, 5.0, 5.0], [-20.0, 10.0, -5.0]]
@@ -671,6 +672,9 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("comms", "stale_policy"): Check("hold", outputs=("weights",), base="comms"),
     ("comms", "field_information"): Check("sensed", base="near_comms"),
     ("comms", "sensing_range_m"): Check(500.0, base="near", also={"comms.field_information": "sensed"}),
+    ("navigation", "position_noise_m"): Check(5.0),  # the noisy nav state reaches the commands
+    ("navigation", "speed_noise_mps"): Check(0.5),
+    ("navigation", "heading_noise_deg"): Check(0.5),
     ("outputs", "eso_transient_s"): Check(5.0, outputs=("summary",)),
     # path stretching on the ring of 10: the stretched paths in the events
     ("dubins", "stretch"): Check("none", outputs=("events",), base="ring10"),

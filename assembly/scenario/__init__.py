@@ -40,6 +40,7 @@ from assembly.faults import FaultEntry, LossParams, check_loss_params, parse_fau
 from assembly.graphs import g1_edges as generated_g1_edges
 from assembly.graphs import strong_components
 from assembly.path_following import PathFollowerGains
+from assembly.sensors import NavigationParams
 from assembly.shapes import SHAPES, VERTICAL_RULES, formation_offsets
 from assembly.stretch import STRETCH_METHODS
 from assembly.topology import TopologyParams
@@ -300,7 +301,7 @@ class Phases(Section):
         None, "the speed spreads of the settle and completion rules are taken "
         "on speeds low-pass filtered with this time constant (0: the "
         "instantaneous speeds)", unit="s", lo=0.0, hi=600.0, optional=True,
-        default_text="0 in still air, 5 with continuous turbulence")
+        default_text="0 in still air, 5 with continuous turbulence or speed noise ([navigation])")
 
 
 @dataclass(frozen=True)
@@ -505,7 +506,8 @@ SECTIONS: dict[str, type] = {
     "allocation": AllocationParams, "dubins": Dubins, "topology": TopologyParams, "gains": Gains,
     "guidance": GuidanceParams, "avoidance": AvoidanceParams, "apf": ApfParams,
     "path_following": PathFollowerGains, "inner_loop": InnerLoopGains, "disturbance": DisturbanceConfig,
-    "wind": WindParams, "comms": CommsParams, "loss": LossParams, "outputs": OutputParams,
+    "wind": WindParams, "comms": CommsParams, "navigation": NavigationParams, "loss": LossParams,
+    "outputs": OutputParams,
     "frame": FrameParams,
 }
 FAULTS_KEY = "faults"  # the one top-level array of tables: [[faults]] (assembly.faults)
@@ -549,6 +551,7 @@ class Scenario:
     disturbance: DisturbanceConfig
     wind: WindParams
     comms: CommsParams
+    navigation: NavigationParams
     loss: LossParams
     outputs: OutputParams
     frame: FrameParams
