@@ -231,9 +231,10 @@ class GroundStation:
     @property
     def assignment_pending(self) -> bool:
         """Some aircraft (not withdrawn) still waits for its assignment message, and copies may come."""
-        return self._ready_t is not None and bool(self._waiting_assignment().size) and (
-            self._links is not None
-            and (self._assign_rounds <= self.max_retransmissions or bool(self._assign_in_flight)))
+        if self._links is None or self._ready_t is None or self._assigned.all():
+            return False  # own link: everyone had it at the ready step
+        return bool(self._waiting_assignment().size) and (
+            self._assign_rounds <= self.max_retransmissions or bool(self._assign_in_flight))
 
     def _waiting_assignment(self) -> np.ndarray:
         w = ~self._assigned

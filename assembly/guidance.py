@@ -404,8 +404,7 @@ class FleetGuidance:
             self._command_step_kernel = command_step_kernel
         self._all_known = np.ones((self.n, self.n), dtype=np.bool_)
         self._zeros33 = np.zeros((self.n, self.n, 3))
-        self._nan_nn = np.full((self.n, self.n), np.nan)
-        self._false_nn = np.zeros((self.n, self.n), dtype=np.bool_)
+        self._V_h_tables: dict[int, np.ndarray] = {}
         self._zeros_n = np.zeros(self.n)
 
     # ------------------------------------------------------------------ set-up
@@ -550,7 +549,7 @@ class FleetGuidance:
                                   relay=self.relay)
         ph = mach.phase
         n_arr = mach.n_arrived_believed
-        V_h = consensus.reference_speeds(n_arr, mach.n_members, self.V_min, self.V_max)
+        V_h = self._reference_speeds(mach.n_members)[n_arr]
         V0, step = None, 0.0
         if self._V_prev is not None and math.isfinite(self.speed_rate_mps2):
             t0, V0 = self._V_prev
@@ -563,6 +562,14 @@ class FleetGuidance:
             events += res_events
         self._V_prev = (t, cmd[:, 0].copy())
         return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
+
+    def _reference_speeds(self, n_members: int) -> np.ndarray:
+        """(n_members + 1,) m/s: V_h by the number of arrivals known (Section 3.4), cached per fleet size."""
+        tab = self._V_h_tables.get(n_members)
+        if tab is None:
+            tab = consensus.reference_speeds(np.arange(n_members + 1), n_members, self.V_min, self.V_max)
+            self._V_h_tables[n_members] = tab
+        return tab
 
     def _arrival_views(self, t: float):
         """What each aircraft knows for the coordinated arrival, from its coordination table:
@@ -653,17 +660,12 @@ class FleetGuidance:
         off = np.ascontiguousarray(self.desired_offsets_seen(t), dtype=float) if tight else self._zeros33
         nan = self._nan_n
         bank, head, fpa = (nan, nan, nan) if fc is None else (fc.bank_rad, fc.heading_rad, fc.flight_path_rad)
-        if have:
-            L_seen, en_seen = self._arrival_views(t)
-        else:
-            L_seen, en_seen = self._nan_nn, self._false_nn
         slew = V0 is not None
         cmd, T_star = self._command_step_kernel(
             ph, have, np.ascontiguousarray(n_arr, dtype=np.int64), np.ascontiguousarray(V_h, dtype=float),
-            bank, head, fpa, np.ascontiguousarray(L_seen, dtype=float), np.ascontiguousarray(en_seen),
-            self._same_rows(), self.machine.believed_arrived, X, A, np.ascontiguousarray(Xh, dtype=float),
-            known, off, th0, self._standby, F, slew, V0 if slew else self._zeros_n, float(step),
-            self._command_params)
+            bank, head, fpa, float(t), self.machine.table, self.members, self._same_rows(), X, A,
+            np.ascontiguousarray(Xh, dtype=float), known, off, th0, self._standby, F, slew,
+            V0 if slew else self._zeros_n, float(step), self._command_params)
         return cmd, T_star
 
     def _resolve(self, t: float, X: np.ndarray, Xh, known: np.ndarray, law: np.ndarray):
@@ -694,10 +696,17 @@ class FleetGuidance:
         n = self.n
         t0 = self.machine.tight_start_own_s
         out = np.empty((n, n, 3))
-        out[:] = self.loose_offsets_m
-        for c in np.unique(t0[np.isfinite(t0)]):  # rows by compression clock (one over a perfect network)
-            out[t0 == c] = consensus.compressed_offsets(self.loose_offsets_m, self.tight_offsets_m, t - c,
-                                                        self.compression_time_s)
+        c0 = t0[0]
+        if (t0 == c0).all():  # one clock for all (a perfect network): consensus.compressed_offsets, inline
+            s = min(max((t - c0) / self.compression_time_s, 0.0), 1.0)
+            w = s * s * (3.0 - 2.0 * s)
+            out[:] = (self.tight_offsets_m if w >= 1.0
+                      else (1.0 - w) * self.loose_offsets_m + w * self.tight_offsets_m)
+        else:
+            out[:] = self.loose_offsets_m
+            for c in np.unique(t0[np.isfinite(t0)]):  # rows by compression clock
+                out[t0 == c] = consensus.compressed_offsets(self.loose_offsets_m, self.tight_offsets_m, t - c,
+                                                            self.compression_time_s)
         if self._reform is not None:
             tr, dur, start = self._reform
             w = float(consensus.smoothstep((t - tr) / dur))

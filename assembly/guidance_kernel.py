@@ -34,6 +34,7 @@ import numpy as np
 
 from assembly.consensus import coordinated_arrival_speed_kernel, tight_commands_kernel
 from assembly.guidance import blend_field_kernel, finish_commands_kernel, phase_laws_kernel
+from assembly.onboard.coordination import COORD
 from assembly.phases import Phase
 from simbase.layout import Layout
 
@@ -64,6 +65,8 @@ _GAIN, _FRAC, _VLO, _VHI, _MAXFP = (_L.right_of_way_gain, _L.cap_fraction, _L.V_
 _PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
 _ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
 _IV = 0  # aircraft.state.S.V
+_CSTAMP, _CARR, _CPHASE = COORD.stamp_s, COORD.arrival_s, COORD.phase
+_CREM, _CSPEED = COORD.remaining_m, COORD.speed_mps
 
 
 def pack_command_params(guidance) -> np.ndarray:
@@ -94,8 +97,25 @@ def pack_command_params(guidance) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining_seen, en_route_seen, same_rows,
-                        arrived, X, A, Xh, known, offsets, th0, standby, F, slew, V0, step, pk):
+def _arrival_row(table, i, t, members, arrived):
+    """Aircraft i's view for the coordinated arrival: the remaining lengths it has heard, each shortened
+    by the report's speed times its age, and the members it knows to be en route."""
+    n = table.shape[0]
+    L_row = np.empty(n)
+    en_row = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        age = t - table[i, k, _CSTAMP]
+        L = table[i, k, _CREM]
+        if age > 0.0:
+            L = L - age * table[i, k, _CSPEED]
+        L_row[k] = L
+        en_row[k] = members[k] and table[i, k, _CPHASE] >= _PA and not arrived[i, k] and np.isfinite(L)
+    return L_row, en_row
+
+
+@numba.njit(cache=True)
+def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, t, table, members, same_rows, X, A, Xh,
+                        known, offsets, th0, standby, F, slew, V0, step, pk):
     """The commands of one guidance step from the phases: see the module docstring.
 
     Parameters
@@ -105,10 +125,12 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining_see
     n_arrived : (N,) int, the members each aircraft knows to have arrived
     V_h : (N,) each aircraft's Section 3.4 reference speed (m/s)
     bank, head, fpa : (N,) the path follower's bank (rad), vector-field heading (rad) and flight path (rad)
-    remaining_seen : (N, N) remaining path lengths as each aircraft knows them (m)
-    en_route_seen : (N, N) bool, the members each aircraft knows to be en route
-    same_rows : bool, the rows of the views are all the same (a perfect network)
-    arrived : (N, N) bool, ``[i, j]``: i knows that j has arrived
+    t : float, s, the present time
+    table : (N, N, COORD.size), each aircraft's coordination table (:mod:`assembly.onboard.coordination`):
+        the arrivals it knows of, and the remaining path lengths of those it knows to be en route,
+        each shortened by its speed times the report's age (:meth:`FleetGuidance._arrival_views`)
+    members : (N,) bool
+    same_rows : bool, the rows of the table are all the same (a perfect network)
     X : (N, 12) fleet state
     A : (N, N) adjacency
     Xh : (N, N, 12) beliefs
@@ -133,6 +155,10 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining_see
     for i in range(n):
         pmin = ph[i] if ph[i] < pmin else pmin
         pmax = ph[i] if ph[i] > pmax else pmax
+    arrived = np.empty((n, n), dtype=np.bool_)
+    for i in range(n):
+        for j in range(n):
+            arrived[i, j] = np.isfinite(table[i, j, _CARR])
     nan_n = np.full(n, np.nan)
     V_arr = nan_n
     V_acc = nan_n
@@ -143,16 +169,18 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, remaining_see
             if pk[_COORD] != 0.0:
                 V_arr = np.empty(n)
                 if same_rows:  # one view for all: the centralised law's
-                    V_row, T_0 = coordinated_arrival_speed_kernel(remaining_seen[0], en_route_seen[0],
-                                                                  pk[_VMIN], pk[_VMAX], pk[_VPLAN])
+                    L_row, en_row = _arrival_row(table, 0, t, members, arrived)
+                    V_all, T_0 = coordinated_arrival_speed_kernel(L_row, en_row, pk[_VMIN], pk[_VMAX],
+                                                                  pk[_VPLAN])
                     for i in range(n):
-                        V_arr[i] = V_row[i]
+                        V_arr[i] = V_all[i]
                         T_star[i] = T_0
                 else:
                     for i in range(n):  # each aircraft's time-coordinated arrival on its own view
-                        V_row, T_i = coordinated_arrival_speed_kernel(remaining_seen[i], en_route_seen[i],
-                                                                      pk[_VMIN], pk[_VMAX], pk[_VPLAN])
-                        V_arr[i] = V_row[i]
+                        L_row, en_row = _arrival_row(table, i, t, members, arrived)
+                        V_all, T_i = coordinated_arrival_speed_kernel(L_row, en_row, pk[_VMIN], pk[_VMAX],
+                                                                      pk[_VPLAN])
+                        V_arr[i] = V_all[i]
                         T_star[i] = T_i
             else:
                 V_arr = V_h.copy()

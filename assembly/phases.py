@@ -42,6 +42,7 @@ import numpy as np
 
 from assembly import consensus
 from assembly.onboard import coordination as co
+from assembly.onboard import machine as mach
 
 __all__ = ["Phase", "Event", "PhaseMachine"]
 
@@ -95,7 +96,7 @@ class PhaseMachine:
         self.cfg = scenario.phases
         self.formation = scenario.formation
         self.compression_time_s = scenario.compression_time_s  # docs/model.md §9.4
-        self.phase = np.full(n, int(Phase.STANDBY))
+        self.phase = np.full(n, int(Phase.STANDBY), dtype=np.int64)
         self.arrival_time_s = np.full(n, np.nan)
         self.phase_start_s = np.full((n, len(Phase)), np.nan)
         self.tight_start_own_s = np.full(n, np.nan)
@@ -118,12 +119,22 @@ class PhaseMachine:
         self.completions_s: list[float] = []  # every time the formation completed (again after a loss)
         self.same_tables = True  # every row of the table is the same (the last inbox was a perfect network's)
         self._frame = consensus.track_frame(self.formation.track_point_a_m, self.formation.track_point_b_m)
+        self._frame_seen = self._frame
+        self._params = mach.pack_machine_params(self.cfg, self.compression_time_s, self.speed_average_s,
+                                                self._frame)
+        self._n_arrived_believed = np.zeros(n, dtype=np.int64)
+        self._members_changed()
+
+    def _members_changed(self) -> None:
+        """The members' indices and tight offsets, as the step reads them."""
+        self._member_idx = np.flatnonzero(self.members).astype(np.int64)
+        self._off_members = np.ascontiguousarray(self.tight_offsets_m[self.members])
 
     # ------------------------------------------------------------------ queries
     @property
     def fleet_phase(self) -> Phase:
         """The least advanced member's phase (the observer's record)."""
-        return Phase(int(self.phase[self.members].min()))
+        return Phase(int(self.phase[self._member_idx].min()))
 
     @property
     def arrived(self) -> np.ndarray:
@@ -142,8 +153,8 @@ class PhaseMachine:
 
     @property
     def n_arrived_believed(self) -> np.ndarray:
-        """(N,) int: the members each aircraft knows to have arrived."""
-        return (co.believed_arrived(self.table) & self.members[None, :]).sum(axis=1)
+        """(N,) int: the members each aircraft knows to have arrived (as of the last update)."""
+        return self._n_arrived_believed
 
     @property
     def n_members(self) -> int:
@@ -170,7 +181,7 @@ class PhaseMachine:
             events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}{why}"))
 
     def _fleet_events(self, t: float, events: list) -> None:
-        fp = int(self.fleet_phase)
+        fp = int(self.phase[self._member_idx].min())
         if fp <= self._fleet_phase:
             return
         while self._fleet_phase < fp:  # one event per fleet phase entered, in order
@@ -196,6 +207,7 @@ class PhaseMachine:
             if sorted(a.tolist()) != list(range(self.n)):
                 raise ValueError(f"assignment {a.tolist()}: expected a permutation of 0..{self.n - 1}")
             self.tight_offsets_m = np.asarray(self.formation.tight_offsets_m, dtype=float)[a]
+            self._members_changed()
         return self.start_aircraft(t, np.ones(self.n, dtype=bool) if aircraft is None else aircraft)
 
     def start_aircraft(self, t: float, aircraft) -> list[Event]:
@@ -230,105 +242,56 @@ class PhaseMachine:
         -------
         list of events ``(t, aircraft, event, detail)``; each transition is reported once.
         """
-        L = np.asarray(remaining_length_m, dtype=float)
-        d = np.asarray(distance_to_point_m, dtype=float)
+        L = np.ascontiguousarray(remaining_length_m, dtype=float)
+        d = np.ascontiguousarray(distance_to_point_m, dtype=float)
+        X = np.ascontiguousarray(X, dtype=float)
         events: list = []
         t = float(t)
-        ph, mem, cfg = self.phase, self.members, self.cfg
-        # 1. own arrivals (Section 3.3: within the radius, or at the path's end)
-        now = mem & (ph == _PA) & ((d <= cfg.arrival_radius_m) | (L <= cfg.path_end_tolerance_m))
-        for i in np.flatnonzero(now):
-            self.arrival_time_s[i] = t
+        ph, mem, T, pk = self.phase, self.members, self.table, self._params
+        if frame is not None and frame is not self._frame_seen:
+            if not (np.array_equal(frame.origin_m, self._frame.origin_m)
+                    and np.array_equal(frame.e_x, self._frame.e_x)):
+                raise ValueError("PhaseMachine.update: frame differs from the scenario's track A -> B")
+            self._frame_seen = frame
+        # 1. own arrivals (Section 3.3: within the radius, or at the path's end), own entries out
+        now = mach.sense(t, X, L, d, ph, mem, self.arrival_time_s, self.tight_start_own_s, T, pk,
+                         method=self.method)
+        before = int((np.isfinite(self.arrival_time_s) & mem & ~now).sum()) if now.any() else 0
+        for j, i in enumerate(np.flatnonzero(now) if now.any() else ()):
             events.append((t, int(i) + 1, "arrived", f"distance {d[i]:.1f} m, remaining path "
                                                      f"{max(L[i], 0.0):.1f} m, "
-                                                     f"{self.n_arrived} of {self.n_members} arrived"))
-        # 2. own entries out, what arrived in
-        T = self.table
-        co.write_own(T, t, X, ph, self.arrival_time_s, L, self.tight_start_own_s)
+                                                     f"{before + j + 1} of {self.n_members} arrived"))
+        # 2. what arrived in
         inbox = co.broadcast_inbox(T) if relay is None else relay(t, T)
-        co.merge(T, inbox, method=self.method)
         self.same_tables = bool(inbox.broadcast)
         # 3. decisions, each on the own table
-        all_arrived = (co.believed_arrived(T) | ~mem[None, :]).all(axis=1)
-        to_acc = mem & (ph < _ACC) & np.isfinite(self.arrival_time_s) & all_arrived  # Section 3.4
-        to_hold = now & ~to_acc
-        for i in np.flatnonzero(to_acc | to_hold):
-            self._set(t, np.arange(self.n) == i, Phase.ACCOMPANYING if to_acc[i] else Phase.HOLDING, events)
-        V_seen = self._speeds_seen(t, T)
-        spread = np.max(V_seen[:, mem], axis=1) - np.min(V_seen[:, mem], axis=1)  # (N,): NaN if any unknown
-        if (ph[mem] == _ACC).any():
-            self._settle(t, T, spread, events)
-        if (ph[mem] == _TIGHT).any():
-            self._completion(t, T, spread, inbox.broadcast, events, frame)
+        first = self._V_avg is None
+        if first:
+            self._V_avg = np.full((self.n, self.n), np.nan)
+        ph1, ph2, ph3, spread, rms, held, n_arr = mach.decide(
+            t, T, inbox.tables, inbox.slot, inbox.broadcast, mem, ph, self.arrival_time_s,
+            self.tight_start_own_s, self._settle_since_s, self._complete_since_s, self._V_avg, first,
+            -np.inf if self._t_prev is None else self._t_prev, self.reform_until_s, self._reformed_at_s,
+            self._member_idx, self._off_members, pk, method=self.method)
+        self._t_prev = t
+        self._n_arrived_believed = n_arr
+        if not np.array_equal(ph3, ph):
+            self._transitions(t, ph, ph1, ph2, ph3, held, rms, spread, events)
         self._fleet_events(t, events)
         return events
 
-    def _speeds_seen(self, t: float, T: np.ndarray) -> np.ndarray:
-        """(N, N) m/s: the speeds each aircraft sees (low-pass filtered when speed_average_s > 0)."""
-        V = T[:, :, _SPEED]
-        if self.speed_average_s <= 0.0:
-            return V
-        if self._V_avg is None:
-            self._V_avg = V.copy()
-        else:
-            self._V_avg += min((t - self._t_prev) / self.speed_average_s, 1.0) * (V - self._V_avg)
-            fresh = np.isnan(self._V_avg) & np.isfinite(V)  # heard of for the first time
-            self._V_avg[fresh] = V[fresh]
-        self._t_prev = t
-        return self._V_avg
-
-    def _heard(self, T: np.ndarray, phase: int, after_s: float = -np.inf) -> np.ndarray:
-        """(N, N) bool: ``[i, k]`` i has a report of member k in ``phase`` or beyond, written at or
-        after ``after_s``."""
-        return (T[:, :, _PHASE] >= phase) & (T[:, :, _STAMP] >= after_s) & self.members[None, :]
-
-    def _settle(self, t: float, T: np.ndarray, spread: np.ndarray, events: list) -> None:
-        """ACCOMPANYING -> TIGHT: the settle test on the speeds each aircraft sees (Section 3.4), or a
-        report that a member is TIGHT (then the earliest compression start heard)."""
-        acc = self.members & (self.phase == _ACC)
-        ok = acc & (spread < self.cfg.accompany_settle_speed_mps)
-        since = self._settle_since_s
-        since[:] = np.where(ok, np.where(np.isnan(since), t, since), np.nan)
-        settled = ok & (t - since >= self.cfg.accompany_settle_time_s)
-        told = self._heard(T, _TIGHT)
-        heard_start = np.where(told, T[:, :, _TSTART], np.inf).min(axis=1)
-        go = acc & (settled | told.any(axis=1))
-        if not go.any():
-            return
-        self.tight_start_own_s[go] = np.minimum(np.where(settled, t, np.inf), heard_start)[go]
-        self._set(t, go, Phase.TIGHT, events)
-
-    def _completion(self, t: float, T: np.ndarray, spread: np.ndarray, same_rows: bool, events: list,
-                    frame: consensus.TrackFrame | None) -> None:
-        """TIGHT -> COMPLETE: compressed on the own clock, on the offsets and at a common speed as the
-        aircraft sees them, held; or a report that a member has completed this formation."""
-        frame = self._frame if frame is None else frame
-        tight = self.members & (self.phase == _TIGHT)
-        m = self.members
-        rms = np.full(self.n, np.inf)
-        P = co.believed_positions(T, t)
-        rows = np.flatnonzero(tight)
-        for i in rows[:1] if same_rows else rows:  # rows identical over a perfect network: once
-            rms[i] = consensus.track_formation_rms(np.ascontiguousarray(P[i, m]), frame,
-                                                   self.tight_offsets_m[m], method=self.method)
-        if same_rows:
-            rms[rows] = rms[rows[0]]
-        ok = (tight & (t - self.tight_start_own_s >= self.compression_time_s)
-              & (rms < self.cfg.complete_position_error_m) & (spread < self.cfg.complete_speed_spread_mps)
-              & (t >= self.reform_until_s))
-        since = self._complete_since_s
-        since[:] = np.where(ok, np.where(np.isnan(since), t, since), np.nan)
-        held = ok & (t - since >= self.cfg.complete_hold_s)
-        told = self._heard(T, _COMPLETE, self._reformed_at_s).any(axis=1)
-        go = tight & (held | told)
-        if not go.any():
-            return
-        self._set(t, go, Phase.COMPLETE, events)
-        if (self.phase[m] == _COMPLETE).all():  # the record: the whole formation has completed
-            first = int(np.flatnonzero(held)[0]) if held.any() else int(rows[0])
+    def _transitions(self, t, ph, ph1, ph2, ph3, held, rms, spread, events: list) -> None:
+        """The events of a step's transitions, stage by stage, and the record of a completed formation."""
+        ph0 = ph.copy()
+        for new, old in ((ph1, ph0), (ph2, ph1), (ph3, ph2)):  # each stage's transitions, in order
+            for i in np.flatnonzero(new != old):
+                self._set(t, np.arange(self.n) == i, Phase(int(new[i])), events)
+        done = (ph3 == _COMPLETE) & (ph2 != _COMPLETE)
+        if done.any() and (self.phase[self.members] == _COMPLETE).all():  # the record: formation complete
+            first_i = int(np.flatnonzero(held)[0]) if held.any() else int(np.flatnonzero(done)[0])
             self.completions_s.append(t)
-            events.append((t, 0, "complete",
-                           f"formation RMS error {rms[first]:.2f} m, speed spread {spread[first]:.3f} m/s"))
+            events.append((t, 0, "complete", f"formation RMS error {rms[first_i]:.2f} m, "
+                                             f"speed spread {spread[first_i]:.3f} m/s"))
 
     def set_members(self, t: float, members: np.ndarray, tight_offsets_m: np.ndarray | None = None,
                     reform_until_s: float | None = None) -> list[Event]:
@@ -356,6 +319,7 @@ class PhaseMachine:
         if reform_until_s is not None:
             self.reform_until_s = float(reform_until_s)
         self._reformed_at_s = float(t)
+        self._members_changed()
         events: list = []
         back = members & (self.phase == _COMPLETE)
         for i in np.flatnonzero(back):

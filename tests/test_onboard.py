@@ -339,3 +339,113 @@ def test_navigation_noise_has_the_stated_deviation_and_is_reproducible():
     again = NavigationSensors(p, n, np.random.SeedSequence(1))
     assert np.array_equal(again.measure(X) - X, err[0])
     assert NavigationParams().is_perfect and not p.is_perfect
+
+
+# ---------------------------------------------------------------------------- numba against numpy
+def _random_machine_state(rng, n):
+    from assembly.onboard import machine as mach
+
+    t = 200.0
+    table = co.empty_table(n)
+    heard = rng.uniform(size=(n, n)) < 0.8
+    np.fill_diagonal(heard, True)
+    table[heard, co.COORD.stamp_s] = t - rng.integers(0, 30, size=heard.sum()) * DT
+    table[heard, co.COORD.phase] = rng.integers(1, 6, size=heard.sum())
+    table[heard, co.COORD.arrival_s] = np.where(rng.uniform(size=heard.sum()) < 0.7, 100.0, np.nan)
+    table[heard, co.COORD.tight_start_s] = np.where(table[heard, co.COORD.phase] >= 4, 150.0, np.nan)
+    table[heard, co.COORD.remaining_m] = rng.uniform(0, 5000, heard.sum())
+    table[heard, co.COORD.position_m:co.COORD.position_m + 3] = rng.normal(0, 800, (heard.sum(), 3))
+    table[heard, co.COORD.velocity_mps:co.COORD.velocity_mps + 3] = rng.normal(0, 5, (heard.sum(), 3))
+    table[heard, co.COORD.speed_mps] = 150.0 + rng.normal(0, 0.4, heard.sum())
+    H = 3
+    tables = np.repeat(table[None], H, axis=0) + 0.0
+    tables[..., co.COORD.stamp_s] += rng.integers(-5, 5, size=(H, n, n)) * DT
+    slot = np.where(rng.uniform(size=(n, n)) < 0.5, rng.integers(0, H, (n, n)), -1).astype(np.int64)
+    members = rng.uniform(size=n) < 0.9
+    members[0] = True
+    state = dict(
+        table=table, tables=tables, slot=slot, members=members,
+        phase=rng.integers(1, 6, n).astype(np.int64),
+        arrival=np.where(rng.uniform(size=n) < 0.6, 100.0, np.nan),
+        tight_start=np.where(rng.uniform(size=n) < 0.5, t - rng.uniform(0, 200, n), np.nan),
+        settle_since=np.where(rng.uniform(size=n) < 0.5, t - rng.uniform(0, 20, n), np.nan),
+        complete_since=np.where(rng.uniform(size=n) < 0.5, t - rng.uniform(0, 20, n), np.nan),
+        V_avg=150.0 + rng.normal(0, 0.4, (n, n)))
+    sc = load_scenario("paper")
+    frame = co_frame(sc)
+    pk = mach.pack_machine_params(sc.phases, sc.compression_time_s, float(rng.choice([0.0, 5.0])), frame)
+    off = rng.normal(0, 500, (members.sum(), 3))
+    return t, state, pk, np.flatnonzero(members).astype(np.int64), off
+
+
+def co_frame(sc):
+    from assembly.consensus import track_frame
+
+    return track_frame(sc.formation.track_point_a_m, sc.formation.track_point_b_m)
+
+
+@pytest.mark.parametrize("n", [1, 2, 5, 12])
+@pytest.mark.parametrize("broadcast", [False, True])
+def test_decide_kernel_matches_decide(n, broadcast):
+    from assembly.onboard import machine as mach
+
+    rng = np.random.default_rng(10 * n + broadcast)
+    for trial in range(40):
+        t, st, pk, idx, off = _random_machine_state(rng, n)
+        outs, states = [], []
+        for method in ("numba", "numpy"):
+            s = {k: v.copy() for k, v in st.items()}
+            tables = s["table"][None].copy() if broadcast else s["tables"]
+            o = mach.decide(t, s["table"], tables, s["slot"], broadcast, s["members"], s["phase"],
+                            s["arrival"], s["tight_start"], s["settle_since"], s["complete_since"], s["V_avg"],
+                            trial % 7 == 0, t - DT, -np.inf if trial % 2 else t - 5.0, t - 20.0 * (trial % 3),
+                            idx, off, pk, method=method)
+            outs.append(o)
+            states.append(s)
+        for a, b in zip(*outs):
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-9, equal_nan=True), trial
+        for k in ("table", "tight_start", "settle_since", "complete_since", "V_avg"):
+            assert np.allclose(states[0][k], states[1][k], rtol=1e-12, atol=1e-9, equal_nan=True), (trial, k)
+
+
+def test_the_random_states_exercise_every_stage():
+    """The random states above take every kind of transition (the equivalence is not vacuous)."""
+    from assembly.onboard import machine as mach
+
+    rng = np.random.default_rng(77)
+    seen = set()
+    for _ in range(200):
+        t, st, pk, idx, off = _random_machine_state(rng, 5)
+        ph1, ph2, ph3, *_ = mach.decide(t, st["table"], st["tables"], st["slot"], False, st["members"],
+                                        st["phase"], st["arrival"], st["tight_start"], st["settle_since"],
+                                        st["complete_since"], st["V_avg"], False, t - DT, -np.inf, -np.inf,
+                                        idx, off, pk)
+        for new, old in ((ph1, st["phase"]), (ph2, ph1), (ph3, ph2)):
+            seen |= {(int(a), int(b)) for a, b in zip(old, new) if a != b}
+    assert {(1, 2), (1, 3), (2, 3), (3, 4), (4, 5)} <= seen
+
+
+@pytest.mark.parametrize("lossy", [False, True])
+def test_the_machine_on_a_network_is_the_same_on_both_paths(paper, lossy):
+    comms = CommsParams(latency_s=0.5, jitter_s=0.3 if lossy else 0.0, loss_probability=0.3 if lossy else 0.0,
+                        timeout_s=3.0)
+    n = paper.n
+    X0 = kf.initial_state(paper.aircraft.position_m, paper.aircraft.yaw_rad, np.full(n, 150.0))
+    runs = {}
+    for method in ("numba", "numpy"):
+        net = Network(comms, n, 3, DT, method=method)
+        rel = TableRelay(net, n, co.COORD.size)
+        m = PhaseMachine(n, paper, method=method)
+        ev = m.start_assembly(0.0)
+        r = np.random.default_rng(5)
+        for k in range(1, 600):
+            t = k * DT
+            X = X0.copy()
+            X[:, 0] += r.normal(0, 0.1, n)  # speeds that differ a little
+            net.exchange(t, X)
+            d = np.where(t + 1e-9 >= np.asarray(ARRIVALS), 0.0, 5000.0)
+            ev += m.update(t, X, np.full(n, 5000.0) - 50.0 * t, d, relay=rel)
+        runs[method] = (ev, m)
+    assert runs["numba"][0] == runs["numpy"][0]
+    assert np.allclose(runs["numba"][1].table, runs["numpy"][1].table, rtol=1e-12, atol=1e-9, equal_nan=True)
+    assert Phase.TIGHT in runs["numba"][1].fleet_phase_start_s  # the run went through the settle
