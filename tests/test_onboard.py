@@ -397,7 +397,8 @@ def test_decide_kernel_matches_decide(n, broadcast):
             s = {k: v.copy() for k, v in st.items()}
             tables = s["table"][None].copy() if broadcast else s["tables"]
             o = mach.decide(t, s["table"], tables, s["slot"], broadcast, s["members"], s["phase"],
-                            s["arrival"], s["tight_start"], s["settle_since"], s["complete_since"], s["V_avg"],
+                            s["arrival"], s["tight_start"], s["settle_since"], s["complete_since"],
+                            s["V_avg"],
                             trial % 7 == 0, t - DT, -np.inf if trial % 2 else t - 5.0,
                             t - 20.0 * (trial % 3), idx, off, pk, method=method)
             outs.append(o)
