@@ -168,18 +168,15 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, t, table, mem
         if pmin <= _PA <= pmax:
             if pk[_COORD] != 0.0:
                 V_arr = np.empty(n)
-                if same_rows:  # one view for all: the centralised law's
-                    L_row, en_row = _arrival_row(table, 0, t, members, arrived)
-                    V_all, T_0 = coordinated_arrival_speed_kernel(L_row, en_row, pk[_VMIN], pk[_VMAX],
+                for i in range(1 if same_rows else n):  # each aircraft's arrival on its own view
+                    L_row, en_row = _arrival_row(table, i, t, members, arrived)
+                    V_all, T_i = coordinated_arrival_speed_kernel(L_row, en_row, pk[_VMIN], pk[_VMAX],
                                                                   pk[_VPLAN])
-                    for i in range(n):
-                        V_arr[i] = V_all[i]
-                        T_star[i] = T_0
-                else:
-                    for i in range(n):  # each aircraft's time-coordinated arrival on its own view
-                        L_row, en_row = _arrival_row(table, i, t, members, arrived)
-                        V_all, T_i = coordinated_arrival_speed_kernel(L_row, en_row, pk[_VMIN], pk[_VMAX],
-                                                                      pk[_VPLAN])
+                    if same_rows:  # one view for all: the centralised law's
+                        for k in range(n):
+                            V_arr[k] = V_all[k]
+                            T_star[k] = T_i
+                    else:
                         V_arr[i] = V_all[i]
                         T_star[i] = T_i
             else:
