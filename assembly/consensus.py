@@ -158,8 +158,9 @@ def coordinated_arrival_speed(remaining_m: np.ndarray, en_route: np.ndarray, V_m
                               planning_speed_mps: float | None = None, method: str = "numba"):
     """Time-coordinated arrival (abstract: "speed consensus protocol ... time-coordinated arrival").
 
-    Choice (the project's, a centralised law: it needs every en-route aircraft's remaining
-    path length): the common arrival time-to-go is
+    Choice (the project's; this function is the law on one view of every en-route aircraft's
+    remaining path length, :func:`coordinated_arrival_speed_seen` each aircraft's on its own):
+    the common arrival time-to-go is
 
         T* = max( L_max / V_max, min( L_max / V_plan, L_min / V_min ) )
 

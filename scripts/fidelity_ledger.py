@@ -109,8 +109,8 @@ DEPARTURES = (
         "arrival_speed",
         "point-assembly speed law",
         "no law for the aircraft en route: V_h alone (Section 3.4)",
-        "time-coordinated arrival V_i = clip(L_i / T*, V_min, V_max), T* from every en-route aircraft's "
-        'remaining length: a centralised addition (`arrival_speed = "coordinated"`)',
+        "time-coordinated arrival V_i = clip(L_i / T*, V_min, V_max), T* from the remaining lengths each "
+        'aircraft has heard (flooded in its messages) (`arrival_speed = "coordinated"`)',
         "arrivals closer together, so the holding phase is short",
         {"guidance.arrival_speed": "paper"},
         {"guidance.arrival_speed": "coordinated"},
