@@ -123,6 +123,7 @@ class PhaseMachine:
         self._params = mach.pack_machine_params(self.cfg, self.compression_time_s, self.speed_average_s,
                                                 self._frame)
         self._n_arrived_believed = np.zeros(n, dtype=np.int64)
+        self._broadcast = co.broadcast_inbox(self.table)  # a perfect network's inbox: a view of the table
         self._members_changed()
 
     def _members_changed(self) -> None:
@@ -262,7 +263,7 @@ class PhaseMachine:
                                                      f"{max(L[i], 0.0):.1f} m, "
                                                      f"{before + j + 1} of {self.n_members} arrived"))
         # 2. what arrived in
-        inbox = co.broadcast_inbox(T) if relay is None else relay(t, T)
+        inbox = self._broadcast if relay is None else relay(t, T)
         self.same_tables = bool(inbox.broadcast)
         # 3. decisions, each on the own table
         first = self._V_avg is None
@@ -275,7 +276,7 @@ class PhaseMachine:
             self._member_idx, self._off_members, pk, method=self.method)
         self._t_prev = t
         self._n_arrived_believed = n_arr
-        if not np.array_equal(ph3, ph):
+        if (ph3 != ph).any():
             self._transitions(t, ph, ph1, ph2, ph3, held, rms, spread, events)
         self._fleet_events(t, events)
         return events
