@@ -42,8 +42,14 @@ _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
            "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
 
 
-def _color(i: int) -> str:
-    return _COLORS[i % len(_COLORS)]
+def _color(i: int, n: int = len(_COLORS)):
+    """Aircraft i's colour in a fleet of n: matplotlib's ten (tab10) up to ten aircraft, then n
+    distinct colours of the ``turbo`` map (a colour never repeats within a fleet)."""
+    if n <= len(_COLORS):
+        return _COLORS[i % len(_COLORS)]
+    from matplotlib import colormaps
+
+    return colormaps["turbo"](0.05 + 0.9 * i / (n - 1))
 
 
 def _last_positions(X, losses):
@@ -87,8 +93,9 @@ def figure_3d(t_s, X, losses=None) -> Figure:
     fig = Figure(figsize=(8, 6.5), dpi=DPI)
     ax = fig.add_subplot(projection="3d")
     for i in range(X.shape[1]):
-        ax.plot(X[:, i, S.y], X[:, i, S.x], X[:, i, S.h], color=_color(i), lw=1.2, label=f"U{i + 1}")
-        ax.scatter([X[0, i, S.y]], [X[0, i, S.x]], [X[0, i, S.h]], color=_color(i), marker="o", s=16)
+        c = _color(i, X.shape[1])
+        ax.plot(X[:, i, S.y], X[:, i, S.x], X[:, i, S.h], color=c, lw=1.2, label=f"U{i + 1}")
+        ax.scatter([X[0, i, S.y]], [X[0, i, S.x]], [X[0, i, S.h]], color=c, marker="o", s=16)
     for a, kind, p in _last_positions(X, losses):
         ax.scatter([p[1]], [p[0]], [p[2]], color="k", marker="x", s=60, gid=f"lost-U{a}")
         ax.text(p[1], p[0], p[2], f" U{a} {kind}", fontsize=8)
@@ -120,12 +127,13 @@ def figure_plan(t_s, X, dubins_paths: Sequence[np.ndarray] | None = None,
     fig = Figure(figsize=(7, 7), dpi=DPI)
     ax = fig.add_subplot()
     for i in range(X.shape[1]):
-        ax.plot(X[:, i, S.y], X[:, i, S.x], color=_color(i), lw=1.2, label=f"U{i + 1}")
-        ax.plot([X[0, i, S.y]], [X[0, i, S.x]], "o", color=_color(i), ms=4)
+        ax.plot(X[:, i, S.y], X[:, i, S.x], color=_color(i, X.shape[1]), lw=1.2, label=f"U{i + 1}")
+        ax.plot([X[0, i, S.y]], [X[0, i, S.x]], "o", color=_color(i, X.shape[1]), ms=4)
     if dubins_paths is not None:
         for i, p in enumerate(dubins_paths):
             p = np.asarray(p, dtype=float)
-            ax.plot(p[:, 1], p[:, 0], "--", color=_color(i), lw=0.8, alpha=0.8, gid=f"dubins-{i + 1}")
+            ax.plot(p[:, 1], p[:, 0], "--", color=_color(i, X.shape[1]), lw=0.8, alpha=0.8,
+                    gid=f"dubins-{i + 1}")
     if assembly_points_m is not None:
         m = np.asarray(assembly_points_m, dtype=float)
         ax.plot(m[:, 1], m[:, 0], "kx", ms=7, gid="assembly-points")
@@ -150,7 +158,7 @@ def figure_profile(t_s, X) -> Figure:
     fig = Figure(figsize=(8, 4), dpi=DPI)
     ax = fig.add_subplot()
     for i in range(X.shape[1]):
-        ax.plot(t, X[:, i, S.h], color=_color(i), lw=1.2, label=f"U{i + 1}")
+        ax.plot(t, X[:, i, S.h], color=_color(i, X.shape[1]), lw=1.2, label=f"U{i + 1}")
     ax.set_xlabel("t / s")
     ax.set_ylabel("h / m")
     ax.grid(True, lw=0.3)
@@ -213,7 +221,7 @@ def figure_topology(t_s, pairs, distance, weight, comm_radius_m: float, z_min_m:
     ax_w, ax_d = fig.subplots(2, 1, sharex=True)
     for k, pair in enumerate(pairs):
         style = (dict(color="k", lw=2.2, zorder=3) if tuple(sorted(pair)) == hi
-                 else dict(color=_color(k), lw=0.9, alpha=0.8))
+                 else dict(color=_color(k, len(pairs)), lw=0.9, alpha=0.8))
         label = f"{pair[0]}-{pair[1]}"
         ax_w.plot(t, w[:, k], label=label, gid=f"weight-{label}", **style)
         ax_d.plot(t, d[:, k], label=label, gid=f"distance-{label}", **style)
@@ -269,7 +277,7 @@ def figure_states(t_s, X, phase_times_s: Mapping[str, float] | None = None, loss
             y = X[:, i, col]
             if col == S.psi:
                 y = np.unwrap(y)  # choice: heading drawn continuous, without the ±180° jumps
-            ax.plot(t, y * scale, color=_color(i), lw=1.0, label=f"U{i + 1}")
+            ax.plot(t, y * scale, color=_color(i, X.shape[1]), lw=1.0, label=f"U{i + 1}")
         for name, tp in (phase_times_s or {}).items():
             if tp is not None and math.isfinite(tp):
                 ax.axvline(tp, color="0.4", ls=":", lw=1.0, gid=f"phase-{name}")
@@ -302,7 +310,7 @@ def figure_g1(edges: Sequence[tuple[int, int]], n: int) -> Figure:
         ax.annotate("", xy=pos[b - 1], xytext=pos[a - 1], gid=f"edge-{a}-{b}",
                     arrowprops=dict(arrowstyle="-|>", lw=1.4, color="k", shrinkA=14, shrinkB=14,
                                     connectionstyle="arc3,rad=0.08"))
-    ax.scatter(pos[:, 0], pos[:, 1], s=600, c=[_color(i) for i in range(n)], zorder=3, gid="nodes")
+    ax.scatter(pos[:, 0], pos[:, 1], s=600, c=[_color(i, n) for i in range(n)], zorder=3, gid="nodes")
     for i, (x, y) in enumerate(pos):
         ax.text(x, y, str(i + 1), ha="center", va="center", color="w", fontsize=12, weight="bold", zorder=4)
     ax.set_xlim(-1.4, 1.4)

@@ -85,7 +85,7 @@ class ProgressBar:
         fill = int(round(frac * self.width))
         rate = t_s / max(now - self._t0, 1e-9)
         self.stream.write(f"\r[{'#' * fill}{'.' * (self.width - fill)}] {t_s:7.1f}/{self.total_s:.0f} s "
-                          f"{rate:6.0f}x  {phase:<14}")
+                          f"{rate:6.0f}x real time  {phase:<14}")
         self.stream.flush()
 
     def close(self) -> None:

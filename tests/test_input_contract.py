@@ -6,6 +6,7 @@ documented table, and the README's table is the one generated from the declarati
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 import tomllib
@@ -340,3 +341,21 @@ def test_overrides_and_errors_name_the_dotted_key(tmp_path):
     with pytest.raises(ScenarioError, match=r"\[apf\] b = -1: expected"):
         load_scenario("paper", {"apf.b": -1.0})
     assert math.isfinite(sc.duration_s)
+
+
+def test_a_bad_override_is_named_as_the_override_not_the_file():
+    """A ``--set`` mistake names the override; a mistake in the file still names the file alone."""
+    for over, key in (({"comms.latency": 1.0}, r"\[comms\] latency: unknown key"),
+                      ({"comms.latency_s": -1.0}, r"\[comms\] latency_s = -1: expected"),
+                      ({"aircraft.position_m[0][0]": float("nan")}, r"\[aircraft\] position_m")):
+        with pytest.raises(ScenarioError) as exc:
+            load_scenario("paper", over)
+        msg = str(exc.value)
+        name = next(iter(over))
+        assert msg.startswith(f"override {name} = ") and "(on " in msg and re.search(key, msg), msg
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario("paper", {"bogus.x": 1})
+    assert str(exc.value).startswith("override (on ")
+    with pytest.raises(ScenarioError) as exc:  # another key's mistake is not blamed on the override
+        load_scenario("paper", {"apf.b": 2e5, "comms.latency_s": -1.0})
+    assert str(exc.value).startswith("override comms.latency_s = ")

@@ -728,9 +728,25 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     """
     path = resolve_path(name_or_path)
     doc = _read_document(path)
-    if overrides:
-        doc = apply_overrides(doc, overrides, where=str(path))
-    return scenario_from_document(doc, path)
+    if not overrides:
+        return scenario_from_document(doc, path)
+    doc = apply_overrides(doc, overrides, where=f"override (on {path})")
+    try:
+        return scenario_from_document(doc, path)
+    except ScenarioError as exc:
+        raise _blame_override(exc, overrides, path) from None
+
+
+def _blame_override(exc: ScenarioError, overrides: Mapping[str, Any], path: Path) -> ScenarioError:
+    """The error of a value an override set names the override, not the file it was set on."""
+    msg = str(exc)
+    prefix = f"{path}: "
+    for key, value in overrides.items():
+        section, _, rest = key.partition(".")
+        field = re.split(r"[.\[]", rest, maxsplit=1)[0]
+        if rest and msg.startswith(prefix) and f"[{section}] {field}" in msg:
+            return ScenarioError(f"override {key} = {format_value(value)} (on {path}): {msg[len(prefix):]}")
+    return exc
 
 
 def scenario_from_document(doc: Mapping, path: Path) -> Scenario:

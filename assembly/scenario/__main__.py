@@ -16,7 +16,7 @@ from pathlib import Path
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from assembly.scenario.generate import LAYOUTS
+    from assembly.scenario.generate import LARGE_FLEET_G1, LAYOUTS, PAPER_G1_MAX_N
     from assembly.shapes import SHAPES
 
     p = argparse.ArgumentParser(prog="python -m assembly.scenario", description=__doc__.split("\n\n")[0])
@@ -28,7 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--formation", choices=SHAPES, default="v", help="formation shape (default v)")
     g.add_argument("--seed", type=int, default=0, help="seed of the layout's draws (default 0)")
     g.add_argument("--g1", default=None,
-                   help="G1 generator (default: paper up to 6 aircraft, else nearest:2)")
+                   help=f"G1 generator (default: paper up to {PAPER_G1_MAX_N} aircraft, else "
+                        f"{LARGE_FLEET_G1})")
     g.add_argument("--out", type=Path, required=True, help="the TOML file to write")
     c = sub.add_parser("check", help="validate a scenario file without running it")
     c.add_argument("file", type=Path)

@@ -34,9 +34,11 @@ from assembly.scenario import Formation, GuidanceParams
 from assembly.shapes import SHAPES, formation_offsets
 from simbase.angles import wrap_pi_scalar
 
-__all__ = ["LAYOUTS", "GeneratorParams", "generate"]
+__all__ = ["LAYOUTS", "PAPER_G1_MAX_N", "LARGE_FLEET_G1", "GeneratorParams", "generate"]
 
 LAYOUTS = ("paper_like", "ring", "random")
+PAPER_G1_MAX_N = 6  # up to this many aircraft the default G1 is the paper's ring
+LARGE_FLEET_G1 = "nearest:2+hub"  # the default G1 beyond (README "Fleet size")
 MIN_START_SPACING_M = 600.0  # four times the default collision radius z_min = 150 m
 SETTLE_AND_FORM_S = 330.0  # after the last arrival, besides the compression: settling, convergence, hold
 _MAX_DRAWS = 20000
@@ -181,7 +183,7 @@ def generate(n: int, layout: str = "paper_like", formation: str = "v", seed: int
     far = float(np.max(np.linalg.norm(pos[:, None, :2] - pts[None, :, :2], axis=-1)))
     # G1: the paper's ring up to 6; beyond, the 2 nearest tight slots and aircraft 1's broadcast,
     # which keeps lambda_2 of G1 at ~1 for any N (docs/model.md §9.3, assembly.graphs)
-    g1 = g1 or ("paper" if n <= 6 else "nearest:2+hub")
+    g1 = g1 or ("paper" if n <= PAPER_G1_MAX_N else LARGE_FLEET_G1)
     tight = formation_offsets(formation, n, params.tight_spacing_m, params.tight_vertical_step_m)
     f, gd = Formation(), GuidanceParams()  # the defaults the file keeps
     t_c = compression_time_s(
