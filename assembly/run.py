@@ -103,10 +103,16 @@ def summary_screen(summary: dict) -> str:
     if summary.get("assignment"):
         lines.append("assignment        "
                      + ", ".join(f"U{k}->M{v}" for k, v in summary["assignment"].items()))
+    lines += _condition_lines(summary)
+    lost = {str(f["aircraft"]): f for f in summary.get("faults") or ()}
     arr = summary.get("arrival_times_s") or {}
     if arr:
-        lines.append("arrivals (s)      " + ", ".join(f"U{k} {v:.1f}" if v is not None else f"U{k} -"
-                                                 for k, v in arr.items()))
+        def arrival(k, v):
+            text = f"U{k} {v:.1f}" if v is not None else f"U{k} -"
+            f = lost.get(str(k))
+            return text + (f" ({f['kind']} at {f['t_s']:.1f} s)" if f else "")
+
+        lines.append("arrivals (s)      " + ", ".join(arrival(k, v) for k, v in arr.items()))
     ps = summary.get("phase_start_s") or {}
     lines.append("phase starts (s)  "
                  + ", ".join(f"{k} {v:.1f}" if v is not None else f"{k} -" for k, v in ps.items()))
@@ -121,6 +127,40 @@ def summary_screen(summary: dict) -> str:
             lines.append(f"{label:<18}{summary[key]:.3g} {unit}")
     lines.append(f"outputs           {summary.get('out_dir', '')}")
     return "\n".join(lines)
+
+
+def _condition_lines(summary: dict) -> list[str]:
+    """One line each for the wind, the network and the faults of a run, only when present."""
+    lines = []
+    w = summary.get("wind")
+    if w:
+        parts = []
+        if any(w.get("steady_wind_mps") or ()):
+            parts.append("steady " + ", ".join(f"{v:g}" for v in w["steady_wind_mps"])
+                         + " m/s (north, east, up)")
+        if w.get("severity", "none") != "none":
+            parts.append(f"{w['severity']} turbulence ({w.get('source', 'project')})")
+        if w.get("gusts"):
+            parts.append(f"{w['gusts']} gust(s)")
+        lines.append("wind              " + ("; ".join(parts) or "still air"))
+    net = summary.get("network")
+    if net and net.get("sent"):
+        lines.append(f"network           {net['lost']} of {net['sent']} messages lost "
+                     f"({100.0 * net['lost'] / net['sent']:.1f} %), {net['link_timeouts']} link time-outs, "
+                     f"information age mean {net['aoi_mean_s']:.2f} s, max {net['aoi_max_s']:.2f} s")
+    for f in summary.get("faults") or ():
+        det = f.get("detected_t_s")
+        text = (f"faults            U{f['aircraft']} {f['kind']} at {f['t_s']:.1f} s; "
+                + (f"detected at {det:.1f} s ({f['detection_latency_s']:.1f} s later)" if det is not None
+                   else "never detected"))
+        lines.append(text)
+    if summary.get("faults"):
+        surv = summary.get("survivors") or []
+        reform = summary.get("time_to_reform_s")
+        lines.append("survivors         " + " ".join(f"U{k}" for k in surv)
+                     + (f": re-formed {reform:.1f} s after the fault" if reform is not None
+                        else ": not re-formed"))
+    return lines
 
 
 def check_out_dir(out: Path) -> Path:

@@ -53,3 +53,30 @@ def test_shipped_campaign_descriptions_give_no_run_count():
     for spec in sorted((REPO / "data" / "campaigns").glob("*.toml")):
         desc = tomllib.loads(spec.read_text())["campaign"].get("description", "")
         assert not re.search(r"\b\d+\s+(\w+\s+)?runs?\b", desc), (spec.name, desc)
+
+
+def _summary(**extra):
+    base = {"status": "completed", "reason": "", "fdm": "analytic", "scenario": "paper", "seed": 1,
+            "sim_time_s": 450.0, "wall_time_s": 2.0, "realtime_factor": 225.0,
+            "arrival_times_s": {"1": 136.4, "2": 119.6, "3": 123.8, "4": 135.1, "5": 135.1},
+            "phase_start_s": {"tight": 164.0}, "out_dir": "runs/x"}
+    return base | extra
+
+
+def test_the_summary_screen_names_the_conditions_only_when_present():
+    from assembly.run import summary_screen
+
+    plain = summary_screen(_summary(wind={"steady_wind_mps": [0, 0, 0], "severity": "none", "gusts": 0}))
+    assert "network" not in plain and "faults" not in plain and "U4 135.1," in plain
+    s = summary_screen(_summary(
+        wind={"steady_wind_mps": [0.0, 10.0, 0.0], "severity": "moderate", "source": "project", "gusts": 1},
+        network={"sent": 1000, "lost": 200, "link_timeouts": 3, "aoi_mean_s": 0.3, "aoi_max_s": 1.2},
+        faults=[{"aircraft": 4, "kind": "lost", "t_s": 150.0, "detected_t_s": 151.6,
+                 "detection_latency_s": 1.6}],
+        survivors=[1, 2, 3, 5], time_to_reform_s=173.5))
+    lines = {ln.split()[0]: ln for ln in s.splitlines()}
+    assert "moderate turbulence" in lines["wind"] and "0, 10, 0 m/s" in lines["wind"]
+    assert "200 of 1000 messages lost (20.0 %)" in lines["network"] and "3 link time-outs" in lines["network"]
+    assert "U4 lost at 150.0 s" in lines["faults"] and "1.6 s later" in lines["faults"]
+    assert "U1 U2 U3 U5: re-formed 173.5 s" in lines["survivors"]
+    assert "U4 135.1 (lost at 150.0 s)" in lines["arrivals"]  # the lost aircraft is marked
