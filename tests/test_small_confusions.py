@@ -1,8 +1,10 @@
-"""What a new user reads: the progress bar's columns, the help texts, colours, report headers.
+"""What a new user reads: the progress bar's columns, the help texts, colours, report headers, the
+summary screen and ``scenario check``.
 
 Each test names the confusion it removes: the real-time factor had no label, ``--g1``'s help named
 an old default, colours repeated beyond ten aircraft, a shipped campaign's description gave a run
-count that ``--runs`` overrides.
+count that ``--runs`` overrides, the summary screen showed none of the conditions and listed a
+lost aircraft's arrival as any other, and ``scenario check`` said "valid" without naming a fault.
 """
 from __future__ import annotations
 
@@ -80,3 +82,24 @@ def test_the_summary_screen_names_the_conditions_only_when_present():
     assert "U4 lost at 150.0 s" in lines["faults"] and "1.6 s later" in lines["faults"]
     assert "U1 U2 U3 U5: re-formed 173.5 s" in lines["survivors"]
     assert "U4 135.1 (lost at 150.0 s)" in lines["arrivals"]  # the lost aircraft is marked
+
+
+def test_scenario_check_lists_what_the_scenario_switches_on(tmp_path):
+    from assembly.scenario import load_scenario
+    from assembly.scenario.conditions import conditions
+
+    assert conditions(load_scenario("paper")) == []
+    assert conditions(load_scenario("paper_turbulence")) == [
+        "wind: steady 0, 10, 0 m/s (north, east, up); moderate turbulence (project, independent)"]
+    sc = load_scenario("paper", {"faults[0].aircraft": 4, "faults[0].t_s": 150.0,
+                                 "comms.loss_probability": 0.2, "comms.latency_s": 0.3,
+                                 "navigation.speed_noise_mps": 0.5})
+    lines = conditions(sc)
+    assert lines[0].startswith("network: bernoulli loss 0.2, latency 0.3 s")
+    assert lines[1].startswith("navigation noise:") and lines[2] == "fault: U4 lost at 150 s"
+    text = (REPO / "data" / "scenarios" / "paper.toml").read_text()
+    f = tmp_path / "lost.toml"
+    f.write_text(text + "\n[[faults]]\naircraft = 2\nt_s = 80.0\nkind = \"radio\"\n")
+    out = subprocess.run([sys.executable, "-m", "assembly.scenario", "check", str(f)], cwd=REPO,
+                         capture_output=True, text=True, check=True).stdout
+    assert ": valid: 5 aircraft" in out and "  fault: U2 radio at 80 s" in out

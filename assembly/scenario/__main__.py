@@ -43,8 +43,12 @@ def main(argv=None) -> int:
 
     try:
         if args.command == "check":
+            from assembly.scenario.conditions import conditions
+
             sc = load_scenario(args.file)
             print(f"{args.file}: valid: {sc.n} aircraft, {sc.duration_s:g} s, G1 {len(sc.g1_edges)} edges")
+            for line in conditions(sc):
+                print(f"  {line}")
             return 0
         if args.out.exists() and args.out.is_dir():
             print(f"error: --out {args.out}: is a folder; expected a file name", file=sys.stderr)

@@ -1,0 +1,53 @@
+"""What a scenario switches on beyond still air, a perfect network and surviving aircraft.
+
+``python -m assembly.scenario check`` lists these lines under "valid", so a user sees what a file
+(or an override) turned on before running it; the run's summary screen reports what they did.
+"""
+from __future__ import annotations
+
+import math
+
+__all__ = ["conditions"]
+
+
+def conditions(sc) -> list[str]:
+    """One line per condition a scenario switches on (empty for still air, a perfect network, perfect
+    navigation and no faults), in the order wind, network, navigation, faults, other choices."""
+    out = []
+    w = sc.wind
+    parts = []
+    if any(w.steady_wind_mps):
+        parts.append("steady " + ", ".join(f"{v:g}" for v in w.steady_wind_mps) + " m/s (north, east, up)")
+    if w.severity != "none":
+        parts.append(f"{w.severity} turbulence ({w.source}, {w.correlation})")
+    if w.gusts:
+        parts.append(f"{len(w.gusts)} gust(s)")
+    if parts:
+        out.append("wind: " + "; ".join(parts))
+    c = sc.comms
+    if not c.is_perfect:
+        parts = []
+        if c.mean_loss_probability > 0.0:
+            parts.append(f"{c.loss_model} loss {c.mean_loss_probability:g}")
+        if c.latency_s or c.jitter_s:
+            parts.append(f"latency {c.latency_s:g} s + jitter {c.jitter_s:g} s")
+        if math.isfinite(c.range_loss_start_m):
+            parts.append(f"range loss {c.range_loss_start_m:g}-{c.range_loss_full_m:g} m")
+        if c.silent_intervals:
+            parts.append(f"{len(c.silent_intervals)} silent interval(s)")
+        if c.link_outages:
+            parts.append(f"{len(c.link_outages)} link outage(s)")
+        if c.field_information != "communicated":
+            parts.append(f"field on {c.field_information} positions")
+        out.append("network: " + ", ".join(parts) + f"; time-out {c.timeout_s:g} s, {c.stale_policy}")
+    if not sc.navigation.is_perfect:
+        nv = sc.navigation
+        out.append(f"navigation noise: position {nv.position_noise_m:g} m, speed {nv.speed_noise_mps:g} m/s, "
+                   f"heading {math.degrees(nv.heading_noise_rad):g} deg")
+    for f in sc.faults:
+        out.append(f"fault: U{f.aircraft} {f.kind} at {f.t_s:g} s")
+    if sc.ground_station.link != "own":
+        out.append(f"ground station: its messages over the message layer (link = {sc.ground_station.link!r})")
+    if sc.avoidance.method != "paper":
+        out.append(f"avoidance: {sc.avoidance.method}")
+    return out
