@@ -450,3 +450,19 @@ def test_the_machine_on_a_network_is_the_same_on_both_paths(paper, lossy):
     assert runs["numba"][0] == runs["numpy"][0]
     assert np.allclose(runs["numba"][1].table, runs["numpy"][1].table, rtol=1e-12, atol=1e-9, equal_nan=True)
     assert Phase.TIGHT in runs["numba"][1].fleet_phase_start_s  # the run went through the settle
+
+
+def test_with_latency_nobody_reacts_to_a_loss_sooner_than_the_delay():
+    """The station hears of a loss through the heartbeats, and the survivors through its notice: with
+    latency L the detection and the survivors' switch (G1 repair, re-allocation) come at least L
+    after the fault."""
+    L, t0 = 2.0, 100.0
+    sc = load_scenario("paper", {"faults[0].aircraft": 4, "faults[0].t_s": t0, "comms.latency_s": L,
+                                 "comms.timeout_s": 5.0, "loss.heartbeat_timeout_s": 5.0})
+    m = Mission(sc, MissionOptions(fdm="analytic", duration_s=120.0, seed=0, plots=False))
+    m.run(None)
+    first = {}
+    for t, _, ev, _ in m.recorder.events:
+        first.setdefault(ev, t)
+    for ev in ("loss_detected", "g1_repaired", "reallocation"):
+        assert first[ev] >= t0 + L - 1e-9, (ev, first[ev])
