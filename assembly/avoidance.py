@@ -11,7 +11,10 @@ straight-line motions:
 with v = V [cos(gamma) cos(psi), cos(gamma) sin(psi), sin(gamma)], gamma = theta - alpha. A
 conflict is predicted when t_cpa < ``lookahead_s``, d_h < ``separation_m`` and
 |d_z| < ``vertical_separation_m`` (as airborne collision avoidance predicts from the time to
-the closest approach, e.g. TCAS II). The resolution, against the most urgent conflict:
+the closest approach, e.g. TCAS II; ``detector = "cpa"``), or, with ``detector = "intervals"``,
+when the loss-of-separation interval of the two straight-line motions is entered within
+``lookahead_s`` (the state-based standard, :mod:`assembly.conflict_detection`). The
+resolution, against the most urgent conflict:
 
 * vertical first: the aircraft in conflict with each other spread vertically, at
   ``resolution_climb_angle_rad``, to altitudes ``vertical_separation_m`` apart about their mean
@@ -42,8 +45,9 @@ from typing import NamedTuple
 import numpy as np
 
 from aircraft import S
+from assembly.conflict_detection import conflicts, loss_intervals
 
-__all__ = ["closest_approach", "Resolution", "TacticalAvoidance"]
+__all__ = ["relative_motion", "closest_approach", "Resolution", "TacticalAvoidance"]
 
 _IV, _IALPHA, _ITHETA, _IPSI = int(S.V), int(S.alpha), int(S.theta), int(S.psi)
 
@@ -54,6 +58,14 @@ def velocity(X: np.ndarray) -> np.ndarray:
     g = X[..., _ITHETA] - X[..., _IALPHA]
     return np.stack([V * np.cos(g) * np.cos(X[..., _IPSI]), V * np.cos(g) * np.sin(X[..., _IPSI]),
                      V * np.sin(g)], axis=-1)
+
+
+def relative_motion(X: np.ndarray, Xh: np.ndarray):
+    """((N, N, 3) relative positions p_j - p_i, (N, N, 3) relative velocities), [north, east, up],
+    of every belief ``Xh[i, j]`` against the own state ``X[i]``."""
+    p = X[:, [int(S.x), int(S.y), int(S.h)]]
+    ph = Xh[..., [int(S.x), int(S.y), int(S.h)]]
+    return ph - p[:, None, :], velocity(Xh) - velocity(X)[:, None, :]
 
 
 def closest_approach(X: np.ndarray, Xh: np.ndarray):
@@ -69,10 +81,7 @@ def closest_approach(X: np.ndarray, Xh: np.ndarray):
     t_cpa (N, N) s (>= 0), d_h (N, N) horizontal and d_z (N, N) signed vertical (j above i > 0)
     distances at the closest approach, m; the diagonal is inf / inf / 0.
     """
-    p = X[:, [int(S.x), int(S.y), int(S.h)]]
-    ph = Xh[..., [int(S.x), int(S.y), int(S.h)]]
-    r = ph - p[:, None, :]
-    v = velocity(Xh) - velocity(X)[:, None, :]
+    r, v = relative_motion(X, Xh)
     vv = np.einsum("ijk,ijk->ij", v, v)
     t = np.where(vv > 1e-9, -np.einsum("ijk,ijk->ij", r, v) / np.where(vv > 1e-9, vv, 1.0), 0.0)
     t = np.maximum(t, 0.0)
@@ -138,6 +147,32 @@ class TacticalAvoidance:
         return (float(np.mean(h_belief[order]))
                 + (rank - 0.5 * (len(order) - 1)) * self.p.vertical_separation_m)
 
+    def _detect(self, X: np.ndarray, Xh: np.ndarray, known: np.ndarray):
+        """(time to act (N, N) s, horizontal and vertical distance at the closest approach (N, N) m,
+        the horizontal geometry alone a threat (N, N) bool, a conflict (N, N) bool), by ``detector``.
+
+        ``"cpa"``: the closest approach inside the horizon, horizontally closer than the standard,
+        and vertically at that instant; the time to act is t_cpa. ``"intervals"``: the
+        loss-of-separation interval entered inside the horizon (:mod:`assembly.conflict_detection`),
+        the horizontal one alone for the threat; the time to act is the time to the entry.
+        Either way a vertical manoeuvre does not change the horizontal threat, so a resolution is
+        kept while it lasts.
+        """
+        p = self.p
+        t_cpa, d_h, d_z = closest_approach(X, Xh)
+        if p.detector == "cpa":
+            close = known & (t_cpa > 0.0) & (t_cpa < p.lookahead_s) & (d_h < p.separation_m)
+            np.fill_diagonal(close, False)
+            return t_cpa, d_h, d_z, close, close & (np.abs(d_z) < p.vertical_separation_m)
+        r, v = relative_motion(X, Xh)
+        both = loss_intervals(r, v, p.separation_m, p.vertical_separation_m, method="numba")
+        horizontal = loss_intervals(r, v, p.separation_m, math.inf, method="numba")
+        close = known & conflicts(horizontal, p.lookahead_s)
+        np.fill_diagonal(close, False)
+        conflict = close & conflicts(both, p.lookahead_s)
+        t_act = np.maximum(np.where(conflict, both.t_in_s, horizontal.t_in_s), 0.0)
+        return t_act, d_h, d_z, close, conflict
+
     def step(self, t: float, X: np.ndarray, Xh: np.ndarray, known: np.ndarray) -> Resolution:
         """One guidance step: conflicts predicted from what each aircraft knows, resolutions started,
         widened, kept or ended.
@@ -153,12 +188,7 @@ class TacticalAvoidance:
         n = self.n
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
-        t_cpa, d_h, d_z = closest_approach(X, Xh)
-        # the horizontal geometry alone: converging, within the horizon, horizontally too close.
-        # A vertical manoeuvre does not change it, so a resolution is kept while it lasts.
-        close = known & (t_cpa > 0.0) & (t_cpa < p.lookahead_s) & (d_h < p.separation_m)
-        np.fill_diagonal(close, False)
-        conflict = close & (np.abs(d_z) < p.vertical_separation_m)
+        t_cpa, d_h, d_z, close, conflict = self._detect(X, Xh, known)
         events = []
         h = X[:, int(S.h)]
         climb = np.zeros(n)

@@ -192,3 +192,19 @@ def test_aircraft_not_known_are_not_resolved_against():
     X = np.array([_state(-1500.0, 0.0, 3000.0, 150.0, 0.0), _state(1500.0, 0.0, 3000.0, 150.0, math.pi)])
     res = tac.step(0.0, X, np.broadcast_to(X, (2, 2, 12)).copy(), np.eye(2, dtype=bool))
     assert not res.active.any()
+
+
+@pytest.mark.parametrize("detector, resolves", [("cpa", False), ("intervals", True)])
+def test_a_slow_overtake_is_resolved_by_the_interval_detector_only(detector, resolves):
+    """10 m/s of closing speed from 495 m behind, same altitude: the separation standard (300 m) is lost
+    at 19.5 s, inside the 20.6 s horizon, but the closest approach is 49.5 s away. The state-based
+    detector starts a resolution; the closest-approach test does not (assembly.conflict_detection)."""
+    from assembly import kinematic_fleet as kf
+    from assembly.topology import perfect_beliefs
+
+    p = AvoidanceParams(detector=detector).resolved(150.0, 1800.0, 130.0, 170.0)
+    assert p.lookahead_s == pytest.approx(20.6, abs=0.1)
+    X = kf.initial_state(np.array([[0.0, 0.0, 3000.0], [495.0, 0.0, 3000.0]]), np.zeros(2),
+                         np.array([150.0, 140.0]))
+    res = TacticalAvoidance(2, p).step(0.0, X, perfect_beliefs(X), np.ones((2, 2), dtype=bool))
+    assert bool(res.active[0]) is resolves and bool(res.active[1]) is resolves

@@ -587,6 +587,7 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("avoidance", "vertical_separation_m"): Check(150.0, base="encounter"),
     ("avoidance", "layer_spacing_m"): Check(600.0, base="paper_layered", outputs=("events",)),
     ("avoidance", "lookahead_s"): Check(5.0, base="encounter"),
+    ("avoidance", "detector"): Check("intervals", base="encounter"),
     ("avoidance", "resolution_climb_angle_deg"): Check(4.0, base="encounter"),
     ("avoidance", "resolution_turn_deg"): Check(60.0, base="encounter", also={"avoidance.lookahead_s": 8.0}),
     ("avoidance", "sense_tolerance_m"): Check(

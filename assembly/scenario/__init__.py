@@ -434,6 +434,10 @@ class AvoidanceParams(Section):
         "vertical standard, so that altitude-hold errors do not re-trigger "
         "the tactical layer)", unit="m", lo=0.0, lo_open=True, optional=True,
         default_text="1.2 vertical_separation_m")
+    detector: str = param(
+        "cpa", "layered: the tactical conflict test: separation at the closest approach inside the horizon "
+        "(cpa) or the loss-of-separation intervals entered inside it (intervals, the state-based standard; "
+        "assembly.conflict_detection)", choices=("cpa", "intervals"))
     lookahead_s: float | None = param(
         None, "layered: the horizon of the tactical conflict prediction", unit="s",
         lo=0.0, hi=300.0, lo_open=True, optional=True,
