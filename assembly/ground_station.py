@@ -101,9 +101,12 @@ class GroundStation:
         Source of the message losses (seed it for reproducible runs); ``link = "own"``.
     links : assembly.comms.StationLinks, optional
         The message layer's station links; required with ``config.link = "comms"``.
+    labels : sequence of int, optional
+        The aircraft number (1..) each of the station's n aircraft has in the fleet, for the
+        events' details (default 1..n; the loss notice's protocol runs over the survivors only).
     """
 
-    def __init__(self, config, n: int, rng: np.random.Generator, links=None):
+    def __init__(self, config, n: int, rng: np.random.Generator, links=None, labels=None):
         self.config = config
         self.loss_probability = float(config.loss_probability)
         self.retransmit_interval_s = float(config.retransmit_interval_s)
@@ -114,6 +117,9 @@ class GroundStation:
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"GroundStation rng = {rng!r}; expected a numpy.random.Generator")
         self.n = int(n)
+        self._labels = list(range(1, self.n + 1)) if labels is None else [int(k) for k in labels]
+        if len(self._labels) != self.n:
+            raise ValueError(f"GroundStation labels {labels!r}: expected {self.n} aircraft numbers")
         self._rng = rng
         self._links = links
         if getattr(config, "link", "own") == "comms" and links is None:
@@ -214,7 +220,7 @@ class GroundStation:
             return events
 
         if t + _TIME_EPS_S >= self._last_send_t + self.retransmit_interval_s:
-            names = ", ".join(str(i + 1) for i in silent)
+            names = ", ".join(str(self._labels[i]) for i in silent)
             if self._retransmissions >= self.max_retransmissions:
                 self._status = "failed"
                 self._detail = (f"no acknowledgement from aircraft {names} after "

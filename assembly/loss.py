@@ -254,7 +254,8 @@ class LossResponse:
             np.random.SeedSequence(int(self.mission.opt.seed), spawn_key=(NOTICE_STREAM, self._notices))
         )
         self._notices += 1
-        self._notice = GroundStation(self.sc.ground_station, survivors.size, rng)
+        self._notice = GroundStation(self.sc.ground_station, survivors.size, rng,
+                                     labels=[int(k) + 1 for k in survivors])
         self._notice_ids = survivors
         return events
 

@@ -3,6 +3,7 @@ failure after the limit, identifiers only after every acknowledgement."""
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -222,3 +223,21 @@ def test_station_links_are_seeded_per_link_and_independent_of_the_fleet_size():
     rc = [c.send(d, i, 0.0) for _ in range(20) for d in ("down", "up") for i in range(5)]
     assert ra == rb and ra != rc
     assert all(r is None or 0.0 <= r < 0.2 for r in ra)
+
+
+def test_retransmissions_and_failures_name_the_fleets_aircraft_numbers():
+    """The loss notice runs the protocol over the survivors: its details name their fleet numbers
+    (U2, U3, U5 after U4's loss), not the protocol's own 1..M."""
+    from assembly.scenario import load_scenario
+
+    cfg = load_scenario("paper", {"ground_station.loss_probability": 0.9,
+                                  "ground_station.max_retransmissions": 2}).ground_station
+    gs = GroundStation(cfg, 4, np.random.default_rng(3), labels=[1, 2, 3, 5])
+    details = []
+    for k in range(60):
+        details += [e.detail for e in gs.update(0.1 * k) if e.event in ("retransmit", "assembly_failed")]
+        if gs.failed:
+            break
+    assert gs.failed and details
+    named = {int(x) for d in details for m in re.findall(r"aircraft ([\d, ]+)", d) for x in m.split(",")}
+    assert 5 in named and named <= {1, 2, 3, 5}  # aircraft 4 is not among the survivors
