@@ -58,12 +58,8 @@ class Phase(IntEnum):
 
 Event = tuple  # (t_s: float, aircraft: int (0 = fleet), event: str, detail: str)
 
-_PA = int(Phase.POINT_ASSEMBLY)
-_HOLD = int(Phase.HOLDING)
-_ACC = int(Phase.ACCOMPANYING)
 _TIGHT = int(Phase.TIGHT)
 _COMPLETE = int(Phase.COMPLETE)
-_PHASE, _TSTART, _SPEED, _STAMP = co.COORD.phase, co.COORD.tight_start_s, co.COORD.speed_mps, co.COORD.stamp_s
 
 
 class PhaseMachine:

@@ -466,3 +466,10 @@ def test_with_latency_nobody_reacts_to_a_loss_sooner_than_the_delay():
         first.setdefault(ev, t)
     for ev in ("loss_detected", "g1_repaired", "reallocation"):
         assert first[ev] >= t0 + L - 1e-9, (ev, first[ev])
+
+
+def test_the_machine_kernels_number_the_phases_as_the_phase_machine():
+    from assembly.onboard import machine as mach
+
+    assert (mach._PA, mach._HOLDING, mach._ACC, mach._TIGHT, mach._COMPLETE) == (
+        Phase.POINT_ASSEMBLY, Phase.HOLDING, Phase.ACCOMPANYING, Phase.TIGHT, Phase.COMPLETE)
