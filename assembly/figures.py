@@ -289,9 +289,10 @@ def figure_states(t_s, X, phase_times_s: Mapping[str, float] | None = None, loss
             axes[0].annotate(name, (tp, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
                              rotation=90, va="top", ha="right")
     axes[-1].set_xlabel("t / s")
-    if X.shape[1] <= MAX_LEGEND_ENTRIES:
-        axes[0].legend(loc="upper right", fontsize=7, ncol=X.shape[1])
-    axes[0].set_title("(e) Aircraft states")
+    if X.shape[1] <= MAX_LEGEND_ENTRIES:  # above the panels, clear of the phase labels inside them
+        axes[0].legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), fontsize=7, ncol=X.shape[1],
+                       frameon=False)
+    fig.suptitle("(e) Aircraft states")
     return fig
 
 

@@ -231,3 +231,18 @@ def test_bad_shapes_are_value_errors():
     with pytest.raises(ValueError, match="distance"):
         pairs, dd, ww = pair_data(d, w)
         figure_topology(t, pairs, dd[:, :2], ww, RC, ZMIN)
+
+
+def test_the_states_figures_phase_labels_stay_clear_of_the_legend():
+    """A phase label near the end of the run ("complete") once sat under the legend."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    t, X, _, _ = record()
+    phases = {"accompanying": 0.3 * t[-1], "tight": 0.6 * t[-1], "complete": 0.97 * t[-1]}
+    fig = figure_states(t, X, phases)
+    FigureCanvasAgg(fig).draw()
+    r = fig.canvas.get_renderer()
+    legend = fig.axes[0].get_legend().get_window_extent(r)
+    labels = [a.get_window_extent(r) for a in fig.axes[0].texts]
+    assert len(labels) == 3
+    assert not any(legend.overlaps(b) for b in labels)
