@@ -25,7 +25,7 @@ class TableRelay:
 
     Call it once per guidance step, after that step's :meth:`Network.exchange`, with the
     tables to send; it returns the :class:`~assembly.onboard.coordination.Inbox` of that step.
-    Tables are sent only in the steps it is called in (from the assembly command on): a packet
+    Tables are sent only in the steps it is called in (once the paths are allocated): a packet
     of a step without a table carries none.
 
     Parameters
