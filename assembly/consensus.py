@@ -255,10 +255,10 @@ def coordinated_arrival_speed_seen(remaining_seen_m: np.ndarray, en_route_seen: 
     L = np.ascontiguousarray(remaining_seen_m, dtype=float)
     en = np.ascontiguousarray(en_route_seen, dtype=np.bool_)
     n = L.shape[0]
-    V, T = np.empty(n), np.empty(n)
     if same_rows:
         v, t = coordinated_arrival_speed(L[0], en[0], V_min, V_max, method=method)
         return np.array(v, dtype=float), np.full(n, t)
+    V, T = np.empty(n), np.empty(n)
     for i in range(n):
         v, t = coordinated_arrival_speed(L[i], en[i], V_min, V_max, method=method)
         V[i], T[i] = v[i], t

@@ -600,7 +600,8 @@ class FleetGuidance:
                 if gd.arrival_speed == "coordinated":
                     L_seen, en_seen = self._arrival_views(t)
                     V_arr, T_star = consensus.coordinated_arrival_speed_seen(
-                        L_seen, en_seen, self.V_min, self.V_max, same_rows=self._same_rows(), method=method)
+                        L_seen, en_seen, self.V_min, self.V_max, same_rows=self.machine.same_tables,
+                        method=method)
                 else:  # "paper": V_h alone
                     V_arr = V_h.copy()
                 # Section 3.4: once it knows of an arrival, an aircraft behind stays at least at V_h
@@ -640,10 +641,6 @@ class FleetGuidance:
                               V0, step, method=method)
         return cmd, T_star, res_events
 
-    def _same_rows(self) -> bool:
-        """Every aircraft holds the same table (the last inbox was a perfect network's)."""
-        return self.machine.same_tables
-
     def _commands_fused(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step):
         """:meth:`_commands_piecewise` in one compiled call (:mod:`assembly.guidance_kernel`), for the
         whole fleet without the tactical layer: returns (cmd, T_star (N,))."""
@@ -663,7 +660,7 @@ class FleetGuidance:
         slew = V0 is not None
         cmd, T_star = self._command_step_kernel(
             ph, have, np.ascontiguousarray(n_arr, dtype=np.int64), np.ascontiguousarray(V_h, dtype=float),
-            bank, head, fpa, float(t), self.machine.table, self.members, self._same_rows(), X, A,
+            bank, head, fpa, float(t), self.machine.table, self.members, self.machine.same_tables, X, A,
             np.ascontiguousarray(Xh, dtype=float), known, off, th0, self._standby, F, slew,
             V0 if slew else self._zeros_n, float(step), self._command_params)
         return cmd, T_star

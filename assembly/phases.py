@@ -168,14 +168,18 @@ class PhaseMachine:
         return np.isin(self.phase, [int(p) for p in phases])
 
     # ------------------------------------------------------------------ transitions
-    def _set(self, t: float, idx: np.ndarray, new: Phase, events: list, why: str = "") -> None:
+    def _set(self, t: float, idx: np.ndarray, new: Phase, events: list) -> None:
         for i in np.flatnonzero(idx):
-            old = Phase(int(self.phase[i]))
-            if old >= new:
-                continue
-            self.phase[i] = int(new)
-            self.phase_start_s[i, int(new)] = t
-            events.append((t, int(i) + 1, "phase", f"{old.name} -> {new.name}{why}"))
+            self._enter(t, int(i), new, events)
+
+    def _enter(self, t: float, i: int, new: Phase, events: list) -> None:
+        """Aircraft i (0-based) enters phase ``new`` at t, unless it is already there or beyond."""
+        old = Phase(int(self.phase[i]))
+        if old >= new:
+            return
+        self.phase[i] = int(new)
+        self.phase_start_s[i, int(new)] = t
+        events.append((t, i + 1, "phase", f"{old.name} -> {new.name}"))
 
     def _fleet_events(self, t: float, events: list) -> None:
         fp = int(self.phase[self._member_idx].min())
@@ -282,7 +286,7 @@ class PhaseMachine:
         ph0 = ph.copy()
         for new, old in ((ph1, ph0), (ph2, ph1), (ph3, ph2)):  # each stage's transitions, in order
             for i in np.flatnonzero(new != old):
-                self._set(t, np.arange(self.n) == i, Phase(int(new[i])), events)
+                self._enter(t, int(i), Phase(int(new[i])), events)
         done = (ph3 == _COMPLETE) & (ph2 != _COMPLETE)
         if done.any() and (self.phase[self.members] == _COMPLETE).all():  # the record: formation complete
             first_i = int(np.flatnonzero(held)[0]) if held.any() else int(np.flatnonzero(done)[0])

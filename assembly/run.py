@@ -134,14 +134,10 @@ def _condition_lines(summary: dict) -> list[str]:
     lines = []
     w = summary.get("wind")
     if w:
-        parts = []
-        if any(w.get("steady_wind_mps") or ()):
-            parts.append("steady " + ", ".join(f"{v:g}" for v in w["steady_wind_mps"])
-                         + " m/s (north, east, up)")
-        if w.get("severity", "none") != "none":
-            parts.append(f"{w['severity']} turbulence ({w.get('source', 'project')})")
-        if w.get("gusts"):
-            parts.append(f"{w['gusts']} gust(s)")
+        from assembly.scenario.conditions import wind_parts
+
+        parts = wind_parts(w.get("steady_wind_mps") or (), w.get("severity", "none"), w.get("gusts") or 0,
+                           w.get("source", "project"))
         lines.append("wind              " + ("; ".join(parts) or "still air"))
     net = summary.get("network")
     if net and net.get("sent"):

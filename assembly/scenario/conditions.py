@@ -7,7 +7,20 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["conditions"]
+__all__ = ["conditions", "wind_parts"]
+
+
+def wind_parts(steady_mps, severity: str, n_gusts: int, source: str,
+               correlation: str | None = None) -> list[str]:
+    """The wind's parts as text: the steady wind, the turbulence, the gusts (empty: still air)."""
+    parts = []
+    if any(steady_mps):
+        parts.append("steady " + ", ".join(f"{v:g}" for v in steady_mps) + " m/s (north, east, up)")
+    if severity != "none":
+        parts.append(f"{severity} turbulence ({source}" + (f", {correlation})" if correlation else ")"))
+    if n_gusts:
+        parts.append(f"{n_gusts} gust(s)")
+    return parts
 
 
 def conditions(sc) -> list[str]:
@@ -15,13 +28,7 @@ def conditions(sc) -> list[str]:
     navigation and no faults), in the order wind, network, navigation, faults, other choices."""
     out = []
     w = sc.wind
-    parts = []
-    if any(w.steady_wind_mps):
-        parts.append("steady " + ", ".join(f"{v:g}" for v in w.steady_wind_mps) + " m/s (north, east, up)")
-    if w.severity != "none":
-        parts.append(f"{w.severity} turbulence ({w.source}, {w.correlation})")
-    if w.gusts:
-        parts.append(f"{len(w.gusts)} gust(s)")
+    parts = wind_parts(w.steady_wind_mps, w.severity, len(w.gusts), w.source, w.correlation)
     if parts:
         out.append("wind: " + "; ".join(parts))
     c = sc.comms
