@@ -17,7 +17,7 @@ when the loss-of-separation interval of the two straight-line motions is entered
 resolution, against the most urgent conflict:
 
 * vertical first: the aircraft in conflict with each other spread vertically, at
-  ``resolution_climb_angle_rad``, to altitudes ``vertical_separation_m`` apart about their mean
+  ``resolution_climb_angle_rad``, to altitudes ``resolution_spread_m`` apart about their mean
   altitude, in the order of their altitudes (equal altitudes within ``sense_tolerance_m``: the
   lower number above), a deterministic rule every aircraft of the group reaches from the same
   information. For a pair, the higher one climbs and the lower one descends by half the
@@ -101,6 +101,7 @@ class Resolution(NamedTuple):
     climb_rad: np.ndarray  # the flight-path angle to fly where active (rad)
     turn_rad: np.ndarray  # heading offset to starboard where turning (rad, 0 if none)
     events: list  # (t, aircraft, event, detail)
+    sense: np.ndarray  # +1 / -1: above / below its group's mean altitude in the spread, 0 the middle or none
 
 
 class TacticalAvoidance:
@@ -110,8 +111,8 @@ class TacticalAvoidance:
     Parameters
     ----------
     n : int
-    params : AvoidanceParams (``separation_m``, ``vertical_separation_m``, ``lookahead_s``,
-        ``resolution_climb_angle_rad``, ``resolution_turn_rad``, ``sense_tolerance_m``,
+    params : AvoidanceParams (``separation_m``, ``vertical_separation_m``, ``resolution_spread_m``,
+        ``lookahead_s``, ``resolution_climb_angle_rad``, ``resolution_turn_rad``, ``sense_tolerance_m``,
         ``clear_hold_s``, ``response_time_s``) with the derived defaults resolved
     """
 
@@ -140,12 +141,12 @@ class TacticalAvoidance:
         return sorted(group, key=lambda a: sum(below(b, a) for b in group if b != a))
 
     def _target(self, i: int, h_belief: np.ndarray) -> float:
-        """Aircraft i's altitude in its group's vertical spread: ``vertical_separation_m`` apart in
+        """Aircraft i's altitude in its group's vertical spread: ``resolution_spread_m`` apart in
         the group's order, about the group's mean altitude now."""
         order = self.order[i]
         rank = order.index(i)
         return (float(np.mean(h_belief[order]))
-                + (rank - 0.5 * (len(order) - 1)) * self.p.vertical_separation_m)
+                + (rank - 0.5 * (len(order) - 1)) * self.p.resolution_spread_m)
 
     def _detect(self, X: np.ndarray, Xh: np.ndarray, known: np.ndarray):
         """(time to act (N, N) s, horizontal and vertical distance at the closest approach (N, N) m,
@@ -224,7 +225,12 @@ class TacticalAvoidance:
                 if abs(short) > p.sense_tolerance_m:
                     climb[i] = math.copysign(p.resolution_climb_angle_rad, short)
                 vz = max(X[i, _IV], 1.0) * math.sin(p.resolution_climb_angle_rad)
-                need = abs(short) / vz + p.response_time_s
+                # the turn is for a vertical STANDARD out of reach in time; the spread's margin
+                # above it (resolution_spread_m - vertical_separation_m per rank) is not needed for it
+                order = self.order[i]
+                margin = (abs(order.index(i) - 0.5 * (len(order) - 1))
+                          * max(p.resolution_spread_m - p.vertical_separation_m, 0.0))
+                need = max(abs(short) - margin, 0.0) / vz + p.response_time_s
                 self.turning[i] = bool(min(t_cpa[i, j] for j in live) < need)
             else:  # diverging or horizontally clear: hold the altitude, end after clear_hold_s
                 if np.isnan(self.clear_since[i]):
@@ -241,4 +247,8 @@ class TacticalAvoidance:
         active = np.array([bool(a) for a in self.against])
         self.time_off_path_s += dt * active
         turn = np.where(self.turning & active, p.resolution_turn_rad, 0.0)
-        return Resolution(active, climb, turn, events)
+        sense = np.zeros(n)
+        for i in np.flatnonzero(active):
+            order = self.order[i]
+            sense[i] = np.sign(order.index(i) - 0.5 * (len(order) - 1))
+        return Resolution(active, climb, turn, events, sense)

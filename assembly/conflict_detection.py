@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-__all__ = ["LossIntervals", "loss_intervals", "loss_intervals_kernel", "conflicts"]
+__all__ = ["LossIntervals", "loss_intervals", "loss_interval_scalar", "loss_intervals_kernel", "conflicts"]
 
 
 class LossIntervals(NamedTuple):
@@ -96,6 +96,36 @@ def loss_intervals(r, v, R_m: float, H_m: float, method: str = "numpy") -> LossI
 
 
 @numba.njit(cache=True)
+def loss_interval_scalar(rx, ry, rz, vx, vy, vz, R, H):
+    """One pair of :func:`loss_intervals` (scalars, compiled): (t_in, t_out, t_cpa, d_cpa)."""
+    a = vx * vx + vy * vy
+    b = rx * vx + ry * vy
+    c = rx * rx + ry * ry - R * R
+    if a > 0.0:
+        disc = b * b - a * c
+        if disc > 0.0:
+            root = math.sqrt(disc)
+            h_in, h_out = (-b - root) / a, (-b + root) / a
+        else:
+            h_in, h_out = np.inf, -np.inf
+        tc = -b / a
+    else:
+        h_in, h_out = (-np.inf, np.inf) if c < 0.0 else (np.inf, -np.inf)
+        tc = 0.0
+    if vz != 0.0:
+        t1, t2 = (-H - rz) / vz, (H - rz) / vz
+        v_in, v_out = min(t1, t2), max(t1, t2)
+    elif abs(rz) < H:
+        v_in, v_out = -np.inf, np.inf
+    else:
+        v_in, v_out = np.inf, -np.inf
+    lo, hi = max(h_in, v_in), min(h_out, v_out)
+    if not lo < hi:
+        lo, hi = np.inf, -np.inf
+    return lo, hi, tc, math.hypot(rx + vx * tc, ry + vy * tc)
+
+
+@numba.njit(cache=True)
 def loss_intervals_kernel(r, v, R, H):
     """numba twin of :func:`loss_intervals` for (N, N, 3) arrays: (t_in, t_out, t_cpa, d_cpa) (N, N)."""
     n, m = r.shape[0], r.shape[1]
@@ -105,36 +135,8 @@ def loss_intervals_kernel(r, v, R, H):
     d_cpa = np.empty((n, m))
     for i in range(n):
         for j in range(m):
-            rx, ry, rz = r[i, j, 0], r[i, j, 1], r[i, j, 2]
-            vx, vy, vz = v[i, j, 0], v[i, j, 1], v[i, j, 2]
-            a = vx * vx + vy * vy
-            b = rx * vx + ry * vy
-            c = rx * rx + ry * ry - R * R
-            if a > 0.0:
-                disc = b * b - a * c
-                if disc > 0.0:
-                    root = math.sqrt(disc)
-                    h_in, h_out = (-b - root) / a, (-b + root) / a
-                else:
-                    h_in, h_out = np.inf, -np.inf
-                tc = -b / a
-            else:
-                h_in, h_out = (-np.inf, np.inf) if c < 0.0 else (np.inf, -np.inf)
-                tc = 0.0
-            if vz != 0.0:
-                t1, t2 = (-H - rz) / vz, (H - rz) / vz
-                v_in, v_out = min(t1, t2), max(t1, t2)
-            elif abs(rz) < H:
-                v_in, v_out = -np.inf, np.inf
-            else:
-                v_in, v_out = np.inf, -np.inf
-            lo, hi = max(h_in, v_in), min(h_out, v_out)
-            if lo < hi:
-                t_in[i, j], t_out[i, j] = lo, hi
-            else:
-                t_in[i, j], t_out[i, j] = np.inf, -np.inf
-            t_cpa[i, j] = tc
-            d_cpa[i, j] = math.hypot(rx + vx * tc, ry + vy * tc)
+            t_in[i, j], t_out[i, j], t_cpa[i, j], d_cpa[i, j] = loss_interval_scalar(
+                r[i, j, 0], r[i, j, 1], r[i, j, 2], v[i, j, 0], v[i, j, 1], v[i, j, 2], R, H)
     return t_in, t_out, t_cpa, d_cpa
 
 

@@ -54,6 +54,7 @@ from assembly.apf import blend_velocity
 from assembly.avoidance import TacticalAvoidance
 from assembly.onboard import coordination as coord
 from assembly.phases import Phase, PhaseMachine
+from assembly.slot_assignment import assign_slots
 from simbase.angles import clip_scalar as _clip
 from simbase.angles import wrap_pi
 from simbase.angles import wrap_pi_scalar as _wrap
@@ -393,6 +394,8 @@ class FleetGuidance:
         self.members = np.ones(self.n, dtype=bool)  # the aircraft in the formation (all until a loss)
         self._all = True
         self._reform: tuple[float, float, np.ndarray] | None = None  # (t0, duration, offsets at t0)
+        self._slots_pending = False  # [formation] tight_slots = "positions": not yet re-assigned
+        self.slot_permutation: dict[int, int] = {}  # aircraft -> the aircraft whose tight slot it took
         self.paths: list | None = None  # each aircraft's path (DubinsPath) and altitude profile (or None)
         self.profiles: list | None = None
         # the fused command step (assembly.guidance_kernel) on the numba path, with its constants
@@ -435,6 +438,7 @@ class FleetGuidance:
                              f"expected a permutation of 0..{self.n - 1}")
         self.loose_offsets_m = np.asarray(self.sc.formation.loose_offsets_m, dtype=float)[a]
         self.tight_offsets_m = np.asarray(self.sc.formation.tight_offsets_m, dtype=float)[a]
+        self._slots_pending = self.sc.formation.tight_slots == "positions"
         self.tracks = pf.build_tracks(paths, self.sc.path_following.sample_step_m, altitude_profiles)
         ends = np.array([p.end for p in paths])
         self.points_m = np.column_stack([ends[:, 0], ends[:, 1], [p.h_goal_m for p in paths]])
@@ -471,6 +475,28 @@ class FleetGuidance:
         if self._s_prev is not None:
             self._s_prev = self._s_prev.copy()
             self._s_prev[idx] = 0.0
+
+    def _assign_slots(self, t: float) -> list:
+        """``[formation] tight_slots = "positions"`` at the first TIGHT entry
+        (:mod:`assembly.slot_assignment`): the members' tight offsets permuted by position, on the
+        table of the first to enter; returns the event."""
+        self._slots_pending = False
+        mach = self.machine
+        m = np.flatnonzero(self.members)
+        first = int(m[np.argmin(np.where(np.isfinite(mach.tight_start_own_s[m]), mach.tight_start_own_s[m],
+                                         np.inf))])
+        P = coord.believed_positions(mach.table, t)[first][m]
+        perm = assign_slots(P, self.tight_offsets_m[m], self.frame)
+        if np.array_equal(perm, np.arange(m.size)):
+            return []
+        tight = self.tight_offsets_m.copy()
+        tight[m] = self.tight_offsets_m[m][perm]
+        self.tight_offsets_m = tight
+        mach.set_tight_offsets(tight)
+        moved = ", ".join(f"U{m[a] + 1} -> the slot of U{m[perm[a]] + 1}" for a in range(m.size)
+                          if perm[a] != a)
+        self.slot_permutation = {int(m[a]) + 1: int(m[perm[a]]) + 1 for a in range(m.size)}
+        return [(t, 0, "slots_reassigned", f"by position, on the table of U{first + 1}: {moved}")]
 
     def set_members(self, t: float, members: np.ndarray, assignment=None,
                     reform_time_s: float | None = None) -> list:
@@ -547,6 +573,8 @@ class FleetGuidance:
             dP = P - self.points_m
             events += mach.update(t, X, remaining, np.sqrt(np.einsum("ij,ij->i", dP, dP)), frame=self.frame,
                                   relay=self.relay)
+            if self._slots_pending and np.isfinite(mach.tight_start_own_s[self.members]).any():
+                events += self._assign_slots(t)
         ph = mach.phase
         n_arr = mach.n_arrived_believed
         V_h = self._reference_speeds(mach.n_members)[n_arr]
@@ -629,7 +657,14 @@ class FleetGuidance:
             tc, th0, F, gd.accompany_lateral == "wings_level", gd.standby_field, method=method)
         res_events: list = []
         if self.tactical is not None:
-            law, res_events = self._resolve(t, X, Xh, A if known is None else known, law)
+            law, res_events, res = self._resolve(t, X, Xh, A if known is None else known, law)
+            if res.active.any() and self.sc.avoidance.resolution_owns_vertical:
+                # the group's vertical spread is the tactical layer's: the field's vertical part
+                # may widen it, never push a member towards the others (docs/model.md §12)
+                against = res.active & (Fm[:, 2] * res.sense <= 0.0)
+                if against.any():
+                    Fm = Fm.copy()
+                    Fm[against, 2] = 0.0
         # a negative speed command (the tight law's V_c far ahead of the slot) is the slowest
         # speed before the field is added: a negative magnitude would reverse the blended
         # vector's heading and flight-path angle (docs/model.md, the potential field). Positive
@@ -672,7 +707,7 @@ class FleetGuidance:
 
         res = self.tactical.step(t, X, perfect_beliefs(X) if Xh is None else Xh, np.asarray(known) != 0)
         if not res.active.any():
-            return law, res.events
+            return law, res.events, res
         law = law.copy()
         a = res.active
         law[2, a] = res.climb_rad[a]
@@ -683,7 +718,7 @@ class FleetGuidance:
             hold = tn & bank_only  # a path-following aircraft holds the turned direction
             law[3, hold], law[1, hold] = law[4, hold], 0.0
             law[3, tn & ~bank_only] += res.turn_rad[tn & ~bank_only]
-        return law, res.events
+        return law, res.events, res
 
     def desired_offsets_seen(self, t: float) -> np.ndarray:
         """(N, N, 3) desired (forward, right, up) offsets at time t, row i as aircraft i knows them:

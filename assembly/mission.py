@@ -186,7 +186,7 @@ class Mission:
         if sc.comms.field_information != "sensed":
             self._field_params = pack_field_params(sc.topology, sc.apf, self.variable,
                                                    sc.outputs.link_event_weight)
-        self.recorder = Recorder(n, z_min_m=sc.apf.z_min_m, comm_radius_m=sc.topology.comm_radius_m,
+        self.recorder = Recorder(n, safety=sc.safety, comm_radius_m=sc.topology.comm_radius_m,
                                  topology_log=sc.outputs.topology_log)
         self.allocation = None
         self.paths = None  # the paths flown: the allocation's, stretched where [dubins] stretch says so
@@ -356,6 +356,8 @@ class Mission:
         try:
             self._start()
             n_steps = int(round(self.opt.duration_s * self.sc.rates.guidance_hz))
+            end_after = self.sc.run.end_after_complete_s
+            complete_since = None
             for _ in range(n_steps):
                 t = self.fdm.time_s
                 if self._guidance_step(t):
@@ -364,12 +366,20 @@ class Mission:
                     break
                 if progress is not None:
                     progress(t, Phase(self.guidance.machine.fleet_phase).name.lower())
+                if end_after is not None:  # [scenario] end_after_complete_s: the assembly is the question
+                    if self.guidance.machine.fleet_phase >= Phase.COMPLETE:
+                        complete_since = t if complete_since is None else complete_since
+                        if t - complete_since >= end_after - 1e-9:
+                            break
+                    else:
+                        complete_since = None
             else:
                 t = self.fdm.time_s
                 if self.guidance.machine.fleet_phase < Phase.COMPLETE:
                     status = "failed"
                     reason = (f"the formation did not complete within {self.opt.duration_s:.0f} s "
-                              f"(fleet phase {self.guidance.machine.fleet_phase.name})")
+                              f"(fleet phase {self.guidance.machine.fleet_phase.name}"
+                              f"{self._why_not_complete()})")
         except KeyboardInterrupt:
             status, reason = "interrupted", f"interrupted by the user at t = {self.fdm.time_s:.2f} s"
         except TrimError as exc:  # before the first step: nothing flew
@@ -632,6 +642,8 @@ class Mission:
         s["assignment"] = ({str(a): p for a, p in self.allocation.as_dict().items()}
                            if self.allocation else {})
         s["arrival_times_s"] = {str(i + 1): _num(v) for i, v in enumerate(mach.arrival_time_s)}
+        if self.guidance.slot_permutation:  # [formation] tight_slots = "positions" moved someone
+            s["tight_slots"] = {str(a): b for a, b in self.guidance.slot_permutation.items()}
         s["phase_start_s"] = {name.lower(): _num(mach.fleet_phase_start_s.get(p))
                               for name, p in (("POINT_ASSEMBLY", Phase.POINT_ASSEMBLY),
                                               ("ACCOMPANYING", Phase.ACCOMPANYING),
@@ -641,6 +653,7 @@ class Mission:
             s.update(min_separation_m=d, min_separation_pair=pair, min_separation_t=tt)
             s["pair_min_separation_m"] = rec.pair_min_separation()
             s["collisions"] = rec.collisions()
+            s["safety"] = rec.separation.summary()
             if n >= 3:
                 w = rec.max_weight
                 s["pair_2_3"] = {"min_distance_m": s["pair_min_separation_m"]["2-3"],
@@ -712,6 +725,34 @@ class Mission:
         d = np.concatenate([np.zeros((1, P.shape[1])), np.cumsum(step, axis=0)])
         return {str(i + 1): (None if ta is None or not np.isfinite(ta) else float(np.interp(ta, t, d[:, i])))
                 for i, ta in enumerate(arrival_time_s)}
+
+    def _why_not_complete(self) -> str:
+        """What holds the fleet back at the end of a run that did not complete (for its reason):
+        in TIGHT the slot errors against ``complete_position_error_m`` and the aircraft the
+        potential field still acts on (the formation laws and the field holding each other);
+        in ACCOMPANYING the speed spread against the settle threshold; before, who has not arrived."""
+        mach, ph = self.guidance.machine, self.sc.phases
+        members = np.flatnonzero(self.guidance.members)
+        X = self.fdm.state()[members]
+        fleet = mach.fleet_phase
+        if fleet >= Phase.TIGHT:
+            f = self.sc.formation
+            _, e = consensus.formation_error(X, self.guidance.tight_offsets_m[members], f.track_point_a_m,
+                                             f.track_point_b_m)
+            err = np.linalg.norm(e, axis=1)
+            worst = [int(k) for k in np.argsort(-err) if err[k] > ph.complete_position_error_m][:3]
+            field = [int(members[k]) + 1 for k in range(members.size) if self._apf_active[members[k]]]
+            text = ", ".join(f"U{members[k] + 1} {err[k]:.0f} m" for k in worst)
+            out = f": slot errors {text} (complete below {ph.complete_position_error_m:g} m)" if worst else ""
+            if field:
+                out += (f"; the potential field acts on {', '.join(f'U{i}' for i in field)}: the formation "
+                        "laws and the field hold each other")
+            return out
+        if fleet == Phase.ACCOMPANYING:
+            return (f": speed spread {float(np.ptp(X[:, S.V])):.2f} m/s (settles below "
+                    f"{ph.accompany_settle_speed_mps:g} m/s)")
+        missing = [int(i) + 1 for i in members if np.isnan(mach.arrival_time_s[i])]
+        return f": not arrived {', '.join(f'U{i}' for i in missing)}" if missing else ""
 
     def _final_metrics(self) -> dict:
         rec, f = self.recorder, self.sc.formation

@@ -51,7 +51,6 @@ def write_outputs(mission, out_dir: Path, summary: dict, interrupt: DeferredInte
     listed under ``output_errors``.
     """
     from assembly.acmi import write_acmi
-    from assembly.figures import make_figures, select_pairs
     from assembly.loss import PHASE_NAMES
     from assembly.phases import Phase
     from assembly.recorder import write_summary
@@ -78,6 +77,8 @@ def write_outputs(mission, out_dir: Path, summary: dict, interrupt: DeferredInte
             sc.frame.origin_lon_rad * RAD_TO_DEG, names=[f"U{i + 1}" for i in range(n)],
             removals=None if loss is None else loss.removals))
     if mission.opt.plots and rec.n_steps > 1 and not interrupt.hit:
+        from assembly.figures import make_figures, select_pairs  # matplotlib: only when drawing (0.5 s)
+
         mach = mission.guidance.machine
         phase_times = {p.name.lower(): v for p, v in mach.fleet_phase_start_s.items()}
         pairs = select_pairs(n, sc.g1_edges, summary.get("pair_min_separation_m"))

@@ -122,6 +122,11 @@ class PhaseMachine:
         self._broadcast = co.broadcast_inbox(self.table)  # a perfect network's inbox: a view of the table
         self._members_changed()
 
+    def set_tight_offsets(self, tight_offsets_m: np.ndarray) -> None:
+        """New tight offsets (N, 3) for the completion test (slots re-assigned by position)."""
+        self.tight_offsets_m = np.asarray(tight_offsets_m, dtype=float).copy()
+        self._members_changed()
+
     def _members_changed(self) -> None:
         """The members' indices and tight offsets, as the step reads them."""
         self._member_idx = np.flatnonzero(self.members).astype(np.int64)

@@ -2,7 +2,8 @@
 
 :class:`Recorder` keeps one row per guidance step in numpy arrays that grow by doubling
 (memory proportional to the simulated time), so :meth:`Recorder.record_step` is a handful
-of array copies; the separation of every pair at every step is reduced online. :meth:`Recorder.write`
+of array copies; the separation of every pair is reduced online, in continuous time between
+the steps (:class:`assembly.separation.SeparationMonitor`). :meth:`Recorder.write`
 turns them into the output files, each written atomically (temporary file in the same
 directory, then ``os.replace``), so an interrupted or failed run still leaves complete,
 valid files:
@@ -38,6 +39,7 @@ import numba
 import numpy as np
 
 from aircraft import CONTROL_NAMES, N_CONTROL, N_STATE, S
+from assembly.separation import SafetyParams, SeparationMonitor
 from simbase.files import atomic_write_text
 
 __all__ = [
@@ -134,15 +136,16 @@ class Recorder:
     """Per-guidance-step record of the mission, with every pair's separation checked online.
 
     Memory is O(T N) for the states and O(links) for the topology log; the separation of
-    EVERY pair at EVERY recorded step is reduced online to per-pair minima and collision
-    intervals (:meth:`min_separation`, :meth:`collisions`).
+    EVERY pair is reduced online, exactly on the straight segments between the recorded steps,
+    to per-pair minima, collisions, NMACs and losses of separation (:attr:`separation`,
+    :meth:`min_separation`, :meth:`collisions`).
 
     Parameters
     ----------
     n : int
         Number of aircraft.
-    z_min_m : float
-        Collision radius: a pair closer than this at a recorded step counts as a collision.
+    safety : assembly.separation.SafetyParams or None
+        The criteria (None: the defaults): collision radius, NMAC box, separation standard (``[safety]``).
     comm_radius_m : float
         R_c; with ``topology_log="sparse"`` only pairs in G1 or within R_c are logged.
     topology_log : {"sparse", "all"}
@@ -154,7 +157,7 @@ class Recorder:
         reference :func:`record_pairs`.
     """
 
-    def __init__(self, n: int, z_min_m: float = 0.0, comm_radius_m: float = math.inf,
+    def __init__(self, n: int, safety: SafetyParams | None = None, comm_radius_m: float = math.inf,
                  topology_log: str = "sparse", capacity_steps: int = 256, method: str = "numba"):
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"Recorder n = {n!r}; expected an integer number of aircraft >= 1")
@@ -163,13 +166,11 @@ class Recorder:
             raise ValueError(f"Recorder capacity_steps = {capacity_steps!r}; expected an integer >= 1")
         if topology_log not in ("sparse", "all"):
             raise ValueError(f"Recorder topology_log = {topology_log!r}; expected 'sparse' or 'all'")
-        if not (math.isfinite(z_min_m) and z_min_m >= 0):
-            raise ValueError(f"Recorder z_min_m = {z_min_m!r}; expected a distance >= 0 m")
         if method not in ("numba", "numpy"):
             raise ValueError(f"Recorder method = {method!r}; expected 'numba' or 'numpy'")
         self.method = method
         self.n = int(n)
-        self.z_min_m = float(z_min_m)
+        self.safety = SafetyParams() if safety is None else safety
         self.comm_radius_m = float(comm_radius_m)
         self.topology_log = topology_log
         cap = int(capacity_steps)
@@ -188,13 +189,8 @@ class Recorder:
         # its appends, and the record is then what was committed before it.
         self._steps = 0
         self._log_rows = 0
-        # online separation metrics over the pairs i < j
-        self._iu, self._ju = np.triu_indices(n, 1)
-        P = self._iu.size
-        self._pair_min = np.full(P, np.inf)
-        self._pair_min_k = np.zeros(P, dtype=np.int64)
-        self._close_first_k = np.full(P, -1, dtype=np.int64)
-        self._close_steps = np.zeros(P, dtype=np.int64)
+        # online separation metrics over the pairs i < j, in continuous time
+        self.separation = SeparationMonitor(n, self.safety, method=method)
         self._w_max = np.zeros((n, n))
         self._events: list[tuple[float, int, str, str]] = []
 
@@ -253,15 +249,18 @@ class Recorder:
         self._log_g1.reserve(m_max)
         pos = self._log_rows
         method = record_pairs_kernel if self.method == "numba" else record_pairs
-        new_pos = method(np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(weight, dtype=float),
-                         np.ascontiguousarray(in_g1, dtype=np.bool_), k, self.z_min_m, self.comm_radius_m,
-                         self.topology_log == "all", self._pair_min, self._pair_min_k, self._close_first_k,
-                         self._close_steps, self._w_max, self._log_k.buffer, self._log_ij.buffer,
+        X = np.ascontiguousarray(X, dtype=float)
+        new_pos = method(X, np.ascontiguousarray(weight, dtype=float),
+                         np.ascontiguousarray(in_g1, dtype=np.bool_), k, self.comm_radius_m,
+                         self.topology_log == "all", self._w_max, self._log_k.buffer, self._log_ij.buffer,
                          self._log_dw.buffer, self._log_g1.buffer, pos)
         for a in (self._log_k, self._log_ij, self._log_dw, self._log_g1):
             a.size = new_pos
+        self._steps = k + 1  # the step first: a Ctrl-C before the next line drops its log rows only
         self._log_rows = new_pos
-        self._steps = k + 1
+        # after the commit: a Ctrl-C before this line leaves the record whole and the separation
+        # without its last segment (one compiled call: all or nothing)
+        self.separation.add(t_s, X)
 
     def event(self, t: float, aircraft: int, event: str, detail: str = "") -> None:
         """Log one event (aircraft 1..N, or 0 for the ground station / fleet)."""
@@ -461,54 +460,40 @@ class Recorder:
 
     # ------------------------------------------------------------------ summaries
     def min_separation(self) -> tuple[float, str, float]:
-        """Smallest distance between any two aircraft over the record: (m, "i-j", t_s)."""
+        """Smallest distance between any two aircraft over the record, in continuous time:
+        (m, "i-j", t_s)."""
         if self.n_steps == 0 or self.n < 2:
             raise ValueError(f"min_separation needs at least one step and two aircraft, got T = "
                              f"{self.n_steps}, N = {self.n}")
-        p = int(np.argmin(self._pair_min))
-        return (float(self._pair_min[p]), f"{self._iu[p] + 1}-{self._ju[p] + 1}",
-                float(self.t_s[self._pair_min_k[p]]))
+        return self.separation.minimum()
 
     def pair_min_separation(self) -> dict[str, float]:
         """``{"i-j": smallest distance (m)}`` for every pair i < j (1-based) over the record."""
-        return {f"{i + 1}-{j + 1}": float(v) for i, j, v in zip(self._iu, self._ju, self._pair_min)}
+        return self.separation.pair_minimum()
 
     def collisions(self) -> list[dict]:
-        """Pairs closer than ``z_min_m`` at some recorded step (see :func:`collisions`)."""
-        t = self.t_s
-        dt = float(np.mean(np.diff(t))) if t.size > 1 else 0.0
-        out = []
-        for p in np.flatnonzero(self._close_first_k >= 0):
-            out.append({"pair": f"{self._iu[p] + 1}-{self._ju[p] + 1}",
-                        "first_t_s": float(t[self._close_first_k[p]]),
-                        "min_distance_m": float(self._pair_min[p]),
-                        "min_t_s": float(t[self._pair_min_k[p]]),
-                        "duration_s": float(self._close_steps[p]) * dt})
-        return out
+        """Pairs closer than the collision radius at some time (:meth:`SeparationMonitor.collisions`)."""
+        return self.separation.collisions()
 
 
-def record_pairs(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_min_k, close_first_k, close_steps,
-                 w_max, log_k, log_ij, log_dw, log_g1, pos) -> int:
-    """One step of the recorder's pair bookkeeping (numpy reference of :func:`record_pairs_kernel`).
+def record_pairs(X, w, g, k, comm_radius, log_all, w_max, log_k, log_ij, log_dw, log_g1, pos) -> int:
+    """One step of the recorder's topology bookkeeping (numpy reference of :func:`record_pairs_kernel`).
 
     Parameters
     ----------
     X : (N, 12) float
         The true fleet state: distances d_ij are taken between its positions (never between
-        what aircraft believe), so every safety figure is the real separation.
+        what aircraft believe).
     w : (N, N) float
         Weights of this step.
     g : (N, N) bool
         G1 membership.
     k : int
         Index of the step.
-    z_min, comm_radius : float
-        Collision radius and R_c (m).
+    comm_radius : float
+        R_c (m).
     log_all : bool
         Log every ordered pair, else the pairs in G1 or within R_c.
-    pair_min, pair_min_k, close_first_k, close_steps : (P,) arrays over the pairs i < j
-        (row-major), updated in place: smallest distance and its step, first step closer
-        than z_min (-1: never) and the number of such steps.
     w_max : (N, N), updated in place: the largest weight of each ordered pair.
     log_k, log_ij, log_dw, log_g1 : buffers of the topology log, written from row ``pos``.
     pos : int, the number of rows already in the log
@@ -521,14 +506,6 @@ def record_pairs(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_min_k, 
     P = X[:, S.x:S.h + 1]
     diff = P[:, None, :] - P[None, :, :]
     d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    iu, ju = np.triu_indices(n, 1)
-    dd = d[iu, ju]
-    closer = dd < pair_min
-    pair_min[closer] = dd[closer]
-    pair_min_k[closer] = k
-    below = dd < z_min
-    close_steps += below
-    close_first_k[below & (close_first_k < 0)] = k
     np.maximum(w_max, w, out=w_max)
     sel = ~np.eye(n, dtype=bool) & (log_all | g | (d <= comm_radius))
     ii, jj = np.nonzero(sel)
@@ -541,8 +518,7 @@ def record_pairs(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_min_k, 
 
 
 @numba.njit(cache=True)
-def record_pairs_kernel(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_min_k, close_first_k,
-                        close_steps, w_max, log_k, log_ij, log_dw, log_g1, pos):
+def record_pairs_kernel(X, w, g, k, comm_radius, log_all, w_max, log_k, log_ij, log_dw, log_g1, pos):
     """numba twin of :func:`record_pairs` (same arguments and results)."""
     n = X.shape[0]
     d = np.zeros((n, n))
@@ -552,18 +528,6 @@ def record_pairs_kernel(X, w, g, k, z_min, comm_radius, log_all, pair_min, pair_
             dy = X[i, _IY] - X[j, _IY]
             dh = X[i, _IH] - X[j, _IH]
             d[i, j] = d[j, i] = math.sqrt(dx * dx + dy * dy + dh * dh)
-    p = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            x = d[i, j]
-            if x < pair_min[p]:
-                pair_min[p] = x
-                pair_min_k[p] = k
-            if x < z_min:
-                close_steps[p] += 1
-                if close_first_k[p] < 0:
-                    close_first_k[p] = k
-            p += 1
     for i in range(n):
         for j in range(n):
             if w[i, j] > w_max[i, j]:

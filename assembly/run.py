@@ -120,6 +120,14 @@ def summary_screen(summary: dict) -> str:
         lines.append(
             f"min separation    {summary['min_separation_m']:.1f} m  (pair {summary['min_separation_pair']}"
             f" at t = {summary['min_separation_t']:.1f} s); collisions: {len(summary.get('collisions', []))}")
+        sf = summary.get("safety")
+        if sf:
+            h, v = sf["nmac_box_m"]
+            sh, sv = sf["separation_box_m"]
+            los = sf["loss_of_separation"]
+            lines.append(f"safety            collision radius {sf['collision_radius_m']:g} m; "
+                         f"NMACs ({h:.0f} m / {v:.0f} m): {sf['nmac']['events']}; losses of separation "
+                         f"({sh:g} m / {sv:g} m): {los['events']}, {los['time_s']:.1f} s")
     for key, label, unit in (("final_formation_rms_error_m", "formation RMS err", "m"),
                              ("final_speed_spread_mps", "speed spread", "m/s"),
                              ("final_attitude_spread_rad", "attitude spread", "rad")):

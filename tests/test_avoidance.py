@@ -151,7 +151,9 @@ def test_a_pair_splits_vertically_and_the_resolution_ends_after_divergence():
     res = tac.step(0.0, X, np.broadcast_to(X, (2, 2, 12)).copy(), known)
     assert res.active.all()
     assert res.climb_rad[0] < 0.0 < res.climb_rad[1]
-    assert tac.target_h_m[1] - tac.target_h_m[0] == pytest.approx(p.vertical_separation_m)
+    assert tac.target_h_m[1] - tac.target_h_m[0] == pytest.approx(p.resolution_spread_m)
+    assert p.resolution_spread_m == pytest.approx(1.2 * p.vertical_separation_m)  # the default margin
+    assert res.sense.tolist() == [-1.0, 1.0]  # below and above the pair's mean
     # equal altitudes: the lower number climbs
     tac2 = TacticalAvoidance(2, p)
     Xe = X.copy()
@@ -183,8 +185,9 @@ def test_three_converging_spread_with_the_middle_holding():
     assert res.active.all()
     order = np.argsort(tac.target_h_m)
     assert order.tolist() == [2, 1, 0]  # equal altitudes: the lower number above
-    assert np.diff(np.sort(tac.target_h_m)) == pytest.approx([p.vertical_separation_m] * 2)
+    assert np.diff(np.sort(tac.target_h_m)) == pytest.approx([p.resolution_spread_m] * 2)
     assert tac.target_h_m[1] == pytest.approx(3000.0) and res.climb_rad[1] == 0.0
+    assert res.sense.tolist() == [1.0, 0.0, -1.0]  # 1 above, 3 below; the field may not move 2 vertically
 
 
 def test_aircraft_not_known_are_not_resolved_against():

@@ -121,9 +121,15 @@ def test_tactical_layer_alone(kind, angle):
     # flown through the inner loop within the aircraft's limits
     assert np.abs(tr.phi).max() <= sc.inner_loop.bank_limit_rad + math.radians(1.0)
     assert tr.V.min() >= sc.speeds.V_min_mps - 5.0 and tr.V.max() <= sc.speeds.V_max_mps + 5.0
-    # back on the path's altitude by the end
-    last = tr[tr.t == tr.t.max()]
-    assert np.abs(last.h - sc.aircraft.position_m[0][2]).max() < 60.0
+    # returning to the path's altitude after the resolution: by the end at most half as far from
+    # it as when the resolution ended (how fast is the phase law's: in ACCOMPANYING the paper's
+    # K_h = 0.001 altitude term is slow)
+    h0 = sc.aircraft.position_m[0][2]
+    for a in range(1, sc.n + 1):
+        t_end = ev[(ev.event == "resolution_end") & (ev.aircraft == a)].t.max()
+        mine = tr[tr.aircraft == a]
+        at_end = abs(mine[np.isclose(mine.t, t_end)].h.iloc[0] - h0)
+        assert abs(mine.h.iloc[-1] - h0) < 0.5 * at_end, (a, at_end)
 
 
 @pytest.mark.slow

@@ -70,7 +70,11 @@ def test_a_lost_aircraft_end_to_end(tmp_path):
     assert s["g1_repairs"][0]["bypass_edges"] == [[2, 5]] and m.g1[4, 1] == 1.0 and not m.g1[3].any()
     # the survivors' formation; the pair safety counts only aircraft still in the simulation
     assert s["collisions"] == [] and present_min_separation(m) > sc.apf.z_min_m
-    assert s["min_separation_m"] == pytest.approx(present_min_separation(m))
+    sampled = present_min_separation(m)
+    # continuous between the steps: at most the sampled minimum, less by at most the half-step
+    # sagitta of the fastest relative pass, (V_rel dt / 2)^2 / (2 d), V_rel <= 2 V_max
+    sag = (2.0 * sc.speeds.V_max_mps * sc.rates.guidance_dt_s / 2.0) ** 2 / (2.0 * sampled)
+    assert sampled - sag <= s["min_separation_m"] <= sampled + 1e-6
     assert s["min_separation_after_loss_m"] == pytest.approx(present_min_separation(m, 150.0))
     assert "4" not in s["min_separation_after_loss_pair"].split("-")
     assert s["final_formation_rms_error_m"] < sc.phases.complete_position_error_m

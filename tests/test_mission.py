@@ -6,7 +6,6 @@ property the paper claims for it, at the bound the issue sets.
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pandas as pd
@@ -33,11 +32,17 @@ def test_no_pair_ever_closer_than_z_min(paper_run):
     sc, mission, s, out = paper_run
     assert s["collisions"] == []
     assert s["min_separation_m"] > sc.apf.z_min_m
-    # brute force over the written trajectory (a second implementation of the summary)
+    # brute force over the written trajectory (a second implementation of the summary): the
+    # straight segments between the recorded steps, sampled densely around the sampled minimum
     df = pd.read_csv(out / "trajectory.csv")
     P = df[["x", "y", "h"]].to_numpy().reshape(-1, sc.n, 3)
     d = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=-1) + np.eye(sc.n) * 1e9
-    assert math.isclose(d.min(), s["min_separation_m"], rel_tol=1e-6)
+    k, i, j = np.unravel_index(np.argmin(d), d.shape)
+    u = np.linspace(0.0, 1.0, 10001)[:, None]
+    dense = min(np.linalg.norm((P[a, j] - P[a, i]) + u * ((P[a + 1, j] - P[a + 1, i]) - (P[a, j] - P[a, i])),
+                               axis=1).min() for a in (max(k - 1, 0), min(k, len(P) - 2)))
+    assert s["min_separation_m"] <= d.min() + 1e-6  # never above the sampled minimum
+    assert s["min_separation_m"] == pytest.approx(dense, abs=1e-3)
 
 
 def test_aircraft_2_and_3_meet_and_get_a_g2_link(paper_run):

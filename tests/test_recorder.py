@@ -24,6 +24,7 @@ from assembly.recorder import (
     pair_min_separation,
     summary_text,
 )
+from assembly.separation import SafetyParams
 from simbase.files import atomic_write_text
 
 PHASES = ["assembly", "holding", "accompanying", "tight", "complete"]
@@ -37,7 +38,8 @@ def fake_run(n=4, T=37, seed=0, capacity=5, z_min_m=3000.0, comm_radius_m=math.i
              method="numba"):
     """A recorder filled with seeded random steps (capacity small to force growth)."""
     rng = np.random.default_rng(seed)
-    rec = Recorder(n, z_min_m=z_min_m, comm_radius_m=comm_radius_m, topology_log=topology_log,
+    rec = Recorder(n, safety=SafetyParams(collision_radius_m=z_min_m), comm_radius_m=comm_radius_m,
+                   topology_log=topology_log,
                    capacity_steps=capacity, method=method)
     X = rng.normal(size=(T, n, 12)) * np.r_[[150, .1, .1, 1, 1, 1, 1, 1, 3, 5000, 5000, 3000]]
     P = X[:, :, S.x:S.h + 1]
@@ -303,28 +305,38 @@ def test_the_two_pair_bookkeeping_paths_record_the_same(tmp_path):
     for name in ("_log_k", "_log_ij", "_log_g1"):
         np.testing.assert_array_equal(getattr(a, name).view(), getattr(b, name).view())
     np.testing.assert_allclose(a._log_dw.view(), b._log_dw.view(), rtol=1e-12)
-    for name in ("_pair_min_k", "_close_first_k", "_close_steps"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    for name in ("_pair_min", "_w_max"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12)
+    for name in ("inside", "events"):
+        np.testing.assert_array_equal(getattr(a.separation, name), getattr(b.separation, name))
+    for name in ("pair_min", "pair_min_t", "time_in", "first_t"):
+        np.testing.assert_allclose(getattr(a.separation, name), getattr(b.separation, name), rtol=1e-12)
+    np.testing.assert_allclose(a._w_max, b._w_max, rtol=1e-12)
     assert [c["pair"] for c in a.collisions()] == [c["pair"] for c in b.collisions()]
     assert a.min_separation()[1:] == b.min_separation()[1:]
 
 
 @pytest.mark.parametrize("method", ["numpy", "numba"])
-def test_recorder_online_metrics_match_the_batch_functions_on_every_pair_and_step(method):
+def test_recorder_online_metrics_are_the_continuous_minima_between_the_recorded_steps(method):
+    """The recorder's separation is the minimum over the straight segments between its steps:
+    never above the sampled minimum (the batch helpers), and equal to a dense brute-force
+    sampling of the segments."""
     rec, data = fake_run(n=5, T=60, z_min_m=3000.0, method=method)
-    m, pair, t = rec.min_separation()
-    m2, pair2, t2 = min_separation(data["t"], data["X"])
-    assert (pair, t) == (pair2, t2) and m == pytest.approx(m2, rel=1e-12)
-    online, batch = rec.pair_min_separation(), pair_min_separation(data["X"])
-    assert list(online) == list(batch) and all(online[k] == pytest.approx(batch[k], rel=1e-12) for k in batch)
-    col, col2 = rec.collisions(), collisions(data["t"], data["X"], 3000.0)
-    assert len(col) == len(col2) > 0
-    for a, b in zip(col, col2):
-        assert a["pair"] == b["pair"] and a["first_t_s"] == b["first_t_s"] and a["min_t_s"] == b["min_t_s"]
-        assert a["min_distance_m"] == pytest.approx(b["min_distance_m"], rel=1e-12)
-        assert a["duration_s"] == pytest.approx(b["duration_s"], rel=1e-12)
+    P = data["X"][:, :, S.x:S.h + 1]
+    s = np.linspace(0.0, 1.0, 4001)
+    seg = P[:-1, None] + s[None, :, None, None] * (P[1:] - P[:-1])[:, None]  # (T-1, 4001, N, 3)
+    dense = np.linalg.norm(seg[:, :, :, None] - seg[:, :, None, :], axis=-1).reshape(-1, 5, 5)
+    online, sampled = rec.pair_min_separation(), pair_min_separation(data["X"])
+    assert list(online) == list(sampled)
+    for key, v in online.items():
+        i, j = (int(x) - 1 for x in key.split("-"))
+        assert v <= sampled[key] + 1e-9
+        assert v == pytest.approx(dense[:, i, j].min(), abs=0.5)  # the dense grid's spacing bounds the gap
+        assert v <= dense[:, i, j].min() + 1e-9
+    m, pair, _ = rec.min_separation()
+    assert m == min(online.values()) and online[pair] == m
+    col = rec.collisions()
+    below = {k for k, v in online.items() if v < 3000.0}
+    assert {c["pair"] for c in col} == below and below >= {c["pair"] for c in collisions(data["t"], data["X"],
+                                                                                          3000.0)}
 
 
 def test_a_step_interrupted_between_its_appends_leaves_the_committed_record():
@@ -346,3 +358,22 @@ def test_a_step_interrupted_between_its_appends_leaves_the_committed_record():
     assert np.array_equal(rec.t_s, np.r_[data["t"][:6], 0.6])
     assert np.array_equal(rec.X[6], data["X"][1]) and rec.topology_rows == rows + n * (n - 1)
     assert len(rec.trajectory_frame(PHASES)) == 7 * n
+
+
+def test_a_ctrl_c_in_the_separation_update_leaves_a_whole_record(tmp_path, monkeypatch):
+    """Regression: a Ctrl-C landing in the separation update, after the step's topology rows were
+    committed but before the step was, left rows pointing at a step that did not exist, and
+    writing the interrupted run's files failed (IndexError). The step is committed first."""
+    rec, data = fake_run(T=6, topology_log="all")
+
+    def interrupted(t_s, X):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rec.separation, "add", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        rec.record_step(0.6, data["phase"][0], data["X"][0], data["u"][0], data["cmd"][0], data["w"][0],
+                        data["g"][0])
+    assert rec.n_steps == 7 and rec.separation.samples == 6
+    rec.write(tmp_path, None, PHASES)
+    topo = pd.read_csv(tmp_path / "topology.csv")
+    assert topo.t.max() == pytest.approx(0.6) and len(topo) == 7 * rec.n * (rec.n - 1)

@@ -252,6 +252,9 @@ def _outputs(summary, tr, topo, ev) -> dict:
         "events": "\n".join(f"{r.t:.2f} {r.aircraft} {r.event} {r.detail}" for r in ev.itertuples()),
         "summary": json.dumps({k: summary.get(k) for k in keep}, sort_keys=True, default=str),
         "name": summary["scenario"],
+        # what the [safety] criteria count (their own values, echoed in the summary, left out)
+        "safety": json.dumps({k: v for k, v in (summary.get("safety") or {}).items()
+                              if k in ("collision", "nmac", "loss_of_separation")}, sort_keys=True),
     }
 
 
@@ -587,8 +590,9 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("avoidance", "vertical_separation_m"): Check(150.0, base="encounter"),
     ("avoidance", "layer_spacing_m"): Check(600.0, base="paper_layered", outputs=("events",)),
     ("avoidance", "lookahead_s"): Check(5.0, base="encounter"),
-    ("avoidance", "detector"): Check("intervals", base="encounter"),
+    ("avoidance", "detector"): Check("cpa", base="encounter"),
     ("avoidance", "resolution_climb_angle_deg"): Check(4.0, base="encounter"),
+    ("avoidance", "resolution_spread_m"): Check(500.0, base="encounter"),
     ("avoidance", "resolution_turn_deg"): Check(60.0, base="encounter", also={"avoidance.lookahead_s": 8.0}),
     ("avoidance", "sense_tolerance_m"): Check(
         100.0, base="encounter", also={"aircraft.position_m[1][2]": 3050.0}
@@ -677,6 +681,14 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("navigation", "speed_noise_mps"): Check(0.5),
     ("navigation", "heading_noise_deg"): Check(0.5),
     ("outputs", "eso_transient_s"): Check(5.0, outputs=("summary",)),
+    # U1 and U3 start 1118 m apart at one altitude (Table 1); the companions put U3 100 m or 20 m higher
+    ("safety", "collision_radius_m"): Check(1110.0, outputs=("safety",)),
+    ("safety", "nmac_horizontal_m"): Check(1500.0, outputs=("safety",)),
+    ("safety", "nmac_vertical_m"): Check(10.0, outputs=("safety",), also={
+        "safety.nmac_horizontal_m": 1500.0, "aircraft.position_m[2][2]": 3020.0}),
+    ("safety", "separation_horizontal_m"): Check(1500.0, outputs=("safety",)),
+    ("safety", "separation_vertical_m"): Check(50.0, outputs=("safety",), also={
+        "safety.separation_horizontal_m": 1500.0, "aircraft.position_m[2][2]": 3100.0}),
     # path stretching on the ring of 10: the stretched paths in the events
     ("dubins", "stretch"): Check("none", outputs=("events",), base="ring10"),
     ("dubins", "stretch_margin"): Check(0.1, outputs=("events",), base="ring10"),
@@ -715,8 +727,17 @@ OWN_TESTS = {
     ("allocation", "chunk_segments"): "test_allocation_implementation_keys_reach_the_path_table",
     ("allocation", "kernels"): "test_allocation_implementation_keys_reach_the_path_table",
     ("avoidance", "strategic_rounds"): "test_strategic_rounds_reach_the_layer_planner",
+    # acts only while a resolution meets the field, minutes into a dispersed draw: tests/test_safety_cases.py
+    ("avoidance", "resolution_owns_vertical"):
+        "test_safety_cases.test_the_field_pushing_a_resolving_aircraft_vertically_is_what_collided",
     ("disturbance", "w1_moment_gain_per_s"): "test_w1_moment_gain_acts_where_w1_cannot_enter_the_kinematics",
     ("frame", "origin_lat_deg"): "test_the_frame_origin_reaches_the_fdm_and_the_acmi_file",
+    # acts at the tight start, minutes into a run: tests/test_slot_assignment.py
+    ("formation", "tight_slots"):
+        "test_slot_assignment.test_the_harsh_draw_that_deadlocks_completes_with_slots_by_position",
+    # acts only after the fleet completes (minutes into a run): tests/test_safety_cases.py
+    ("scenario", "end_after_complete_s"):
+        "test_safety_cases.test_a_run_can_end_a_set_time_after_the_fleet_completes",
     ("frame", "origin_lon_deg"): "test_the_frame_origin_reaches_the_fdm_and_the_acmi_file",
     # one rule so far ("remove"): tests/test_reallocation.py checks what it does
     ("loss", "slot_rule"): "test_nobody_en_route_and_the_slot_rule",

@@ -58,6 +58,7 @@ __all__ = [
 
 # The section the campaign itself sets (name, seed, duration of each run): not dispersible.
 RESERVED_SECTION = "scenario"
+CAMPAIGN_SET_KEYS = ("name", "seed", "duration_s")  # the [scenario] keys every run's own values fill
 
 # The dotted-key grammar of assembly.scenario.apply_overrides: section.key, section.key[i][j],
 # section.key.sub.
@@ -73,6 +74,9 @@ METRIC_COLUMNS: tuple[str, ...] = (
     "min_separation_t_s",
     "collisions",
     "collision_pairs",
+    "nmacs",
+    "losses_of_separation",
+    "los_time_s",
     "time_to_complete_s",
     "lost_aircraft",
     "detection_latency_s",
@@ -122,8 +126,8 @@ def check_key(key: str) -> str | None:
     """Why a dotted scenario key is not acceptable as a campaign target (None: it is).
 
     Accepted: ``section.key``, ``section.key[i][j]`` and ``section.key.sub`` where the section
-    and key are declared in the scenario schema, except the reserved ``[scenario]`` section
-    (name, seed and duration are set by the campaign); and the ``[[faults]]`` keys
+    and key are declared in the scenario schema, except the ``[scenario]`` keys the campaign sets
+    (:data:`CAMPAIGN_SET_KEYS`: name, seed and duration); and the ``[[faults]]`` keys
     (:func:`is_fault_key`).
     """
     if is_fault_key(key):
@@ -132,8 +136,9 @@ def check_key(key: str) -> str | None:
     if not m:
         return "expected a dotted scenario key: section.key, section.key[i][j] or section.key.sub"
     section, name = m.group(1), m.group(2)
-    if section == RESERVED_SECTION:
-        return "the [scenario] section (name, seed, duration) is set by the campaign itself"
+    if section == RESERVED_SECTION and name in CAMPAIGN_SET_KEYS:
+        return (f"[scenario] {name} is set by the campaign itself (its name, the run's seed, "
+                "[campaign] duration_s)")
     if section not in SECTIONS:
         names = ", ".join(s for s in SECTIONS if s != RESERVED_SECTION)
         return f"unknown scenario section [{section}] (expected one of: {names})"
@@ -274,8 +279,11 @@ def _mean(values):
 def row_metrics(summary: Mapping) -> dict:
     """The ``runs.csv`` metrics of one summary (:data:`METRIC_COLUMNS`; None where absent).
 
-    ``collisions`` counts the pairs that came closer than the scenario's z_min at some
-    recorded step (the summary's ``collisions`` list); ``time_to_complete_s`` is the start of
+    ``collisions`` counts the pairs that came closer than the ``[safety]`` collision radius at
+    some time (the summary's ``collisions`` list, continuous between recorded steps); ``nmacs``
+    and ``losses_of_separation`` count the entries of pairs into the NMAC box and the
+    separation box, ``los_time_s`` the total time pairs spent inside the latter (the summary's
+    ``safety`` block, :mod:`assembly.separation`); ``time_to_complete_s`` is the start of
     the COMPLETE phase (None when the formation did not complete); ``mean_distance_to_arrival_m``
     the fleet's mean distance flown to the assembly points; ``conflicts_predicted`` and
     ``resolutions_tactical`` are the layered method's counts (empty under ``paper``);
@@ -285,6 +293,7 @@ def row_metrics(summary: Mapping) -> dict:
     simulation, from the first fault on) are empty without faults.
     """
     cols = summary.get("collisions") or []
+    safety = summary.get("safety") or {}
     eso = summary.get("eso_rms_error") or {}
     phases = summary.get("phase_start_s") or {}
     return {
@@ -295,6 +304,9 @@ def row_metrics(summary: Mapping) -> dict:
         "min_separation_t_s": summary.get("min_separation_t"),
         "collisions": len(cols),
         "collision_pairs": " ".join(c["pair"] for c in cols),
+        "nmacs": safety.get("nmac", {}).get("events"),
+        "losses_of_separation": safety.get("loss_of_separation", {}).get("events"),
+        "los_time_s": safety.get("loss_of_separation", {}).get("time_s"),
         "time_to_complete_s": phases.get("complete"),
         "lost_aircraft": " ".join(str(a) for a in summary.get("lost_aircraft") or []),
         "detection_latency_s": max((summary.get("detection_latency_s") or {}).values(), default=None),

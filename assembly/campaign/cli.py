@@ -89,6 +89,8 @@ def summary_screen(outcome) -> str:
         + ("  (interrupted)" if s["interrupted"] else ""),
         "status            " + ", ".join(f"{k} {v}" for k, v in a["status"].items()),
         f"collision rate    {rate(col)}",
+        f"NMAC rate         {rate(a['nmac'])}",
+        f"loss of sep. rate {rate(a['loss_of_separation'])}",
         f"completion rate   {rate(comp)}",
     ]
     if len(s["variants"]) > 1:

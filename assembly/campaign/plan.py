@@ -15,7 +15,11 @@ aircraft data, ...) is redrawn whole, with the next ``attempt`` of every value's
 (:func:`assembly.campaign.draws.value_rng`), at most ``[campaign] max_redraws`` times. The
 accepted draws are thus the dispersion conditioned on a valid scenario (rejection
 sampling), identical across cells and variants; ``runs.csv`` records the number of
-redraws. A draw still invalid after the last attempt is recorded as status ``invalid``
+redraws and, in ``redraw_reasons``, why each rejected attempt was rejected
+(:data:`REDRAW_REASONS`: ``start_too_close``, two starts within the ``[safety]`` collision
+radius; ``start_conflict``, two start states that would pass within it inside ``[aircraft]
+start_conflict_horizon_s``; ``other``, any other rule of the scenario). A draw still invalid
+after the last attempt is recorded as status ``invalid``
 with the scenario's error as its reason, and is not flown.
 """
 
@@ -29,8 +33,17 @@ import tomli_w
 
 from assembly.campaign import adapter, draws
 from assembly.campaign.spec import CampaignSpec
+from assembly.scenario import START_CONFLICT, START_TOO_CLOSE
 
-__all__ = ["PlannedRun", "build_plan", "run_folder_name", "plan_columns"]
+__all__ = ["PlannedRun", "REDRAW_REASONS", "build_plan", "run_folder_name", "plan_columns", "redraw_reason"]
+
+REDRAW_REASONS = (START_TOO_CLOSE, START_CONFLICT, "other")
+
+
+def redraw_reason(exc: Exception) -> str:
+    """The :data:`REDRAW_REASONS` entry of a rejected draw's scenario error."""
+    kind = getattr(exc, "kind", "")
+    return kind if kind in REDRAW_REASONS else "other"
 
 
 @dataclass(frozen=True)
@@ -44,6 +57,7 @@ class PlannedRun:
     variant: str
     seed: int
     redraws: int
+    redraw_reasons: tuple = ()  # why each rejected attempt was rejected (REDRAW_REASONS)
     values: dict = field(default_factory=dict)  # column -> drawn value
     scenario_toml: str = ""
     invalid_reason: str = ""  # non-empty: no valid draw, the run is not flown
@@ -61,7 +75,8 @@ def run_folder_name(run: int, total: int) -> str:
 def plan_columns(spec: CampaignSpec) -> list[str]:
     """The leading ``runs.csv`` columns a plan fills (before the metrics)."""
     sweep = list(spec.sweep.keys) if spec.sweep is not None else []
-    return ["run", "draw", "cell", *sweep, "variant", "seed", "redraws", *[t.column for t in spec.targets]]
+    return ["run", "draw", "cell", *sweep, "variant", "seed", "redraws", "redraw_reasons",
+            *[t.column for t in spec.targets]]
 
 
 def _header(spec: CampaignSpec, run: int, draw: int, variant: str, cell: dict) -> str:
@@ -100,6 +115,7 @@ def build_plan(spec: CampaignSpec, scenario_dir: Path | None = None) -> list[Pla
         reason = ""
         values: dict[str, Any] = {}
         attempt = 0
+        rejected: list[str] = []
         for attempt in range(spec.settings.max_redraws + 1):
             drawn = draws.draw_values(spec, ss, attempt)
             values = {col: v for col, (_, v) in drawn.items()}
@@ -118,6 +134,7 @@ def build_plan(spec: CampaignSpec, scenario_dir: Path | None = None) -> list[Pla
                         )
                     except adapter.ScenarioError as exc:
                         reason = f"no valid draw in {attempt + 1} attempts: {exc}"
+                        rejected.append(redraw_reason(exc))
                         break
                     docs[(c, v)] = doc
                 if reason:
@@ -140,6 +157,7 @@ def build_plan(spec: CampaignSpec, scenario_dir: Path | None = None) -> list[Pla
                         variant=variant.name,
                         seed=seed,
                         redraws=attempt,
+                        redraw_reasons=tuple(rejected),
                         values=dict(values),
                         scenario_toml=text,
                         invalid_reason=reason,

@@ -3,10 +3,10 @@
 Figures (``OUT/figures/``), each built by a ``figure_*`` function that returns a
 :class:`matplotlib.figure.Figure` (no global state, so tests can inspect the data):
 
-* ``min_separation_ecdf.png``: the ECDF of the minimum separation per variant, z_min marked;
+* ``min_separation_ecdf.png``: the ECDF of the minimum separation per variant, the collision radius marked;
 * ``time_to_complete_hist.png``: the histogram of the time to complete per variant;
 * ``min_separation_vs_<dispersion>.png``: the minimum separation against each drawn value
-  (one panel per aircraft or axis), z_min marked;
+  (one panel per aircraft or axis), the collision radius marked;
 * ``variants.png`` (two or more variants): collision and completion rates with their 95 %
   intervals and the minimum separation per variant, side by side;
 * ``sweep.png`` (a sweep): over one key, the collision rate per cell (a line with
@@ -72,8 +72,8 @@ def _by_variant(rows, variants):
     return {v: [r for r in rows if r["variant"] == v] for v in variants}
 
 
-def figure_ecdf(rows: Sequence[Mapping], variants: Sequence[str], z_min_m: float) -> Figure:
-    """ECDF of the minimum separation (flown runs), one step line per variant, z_min marked."""
+def figure_ecdf(rows: Sequence[Mapping], variants: Sequence[str], collision_radius_m: float) -> Figure:
+    """ECDF of the minimum separation (flown runs), one step line per variant, the collision radius marked."""
     fig = Figure(figsize=(7, 4.2))
     ax = fig.add_subplot()
     for k, (v, sel) in enumerate(_by_variant(rows, variants).items()):
@@ -86,7 +86,8 @@ def figure_ecdf(rows: Sequence[Mapping], variants: Sequence[str], z_min_m: float
                 color=_color(k),
                 label=f"{v} (n = {d.size})",
             )
-    ax.axvline(z_min_m, color="k", ls="--", lw=1, label=f"z_min = {z_min_m:g} m")
+    ax.axvline(collision_radius_m, color="k", ls="--", lw=1,
+               label=f"collision radius {collision_radius_m:g} m")
     ax.set_xlabel("minimum separation over the run (m)")
     ax.set_ylabel("fraction of runs")
     ax.set_ylim(0, 1.02)
@@ -125,7 +126,8 @@ def figure_time_hist(rows: Sequence[Mapping], variants: Sequence[str]) -> Figure
 
 
 def figure_scatter(
-    rows: Sequence[Mapping], variants: Sequence[str], columns: Sequence[str], title: str, z_min_m: float
+    rows: Sequence[Mapping], variants: Sequence[str], columns: Sequence[str], title: str,
+    collision_radius_m: float
 ) -> Figure:
     """Minimum separation against drawn values: one panel per column, colour by variant."""
     n = len(columns)
@@ -140,7 +142,7 @@ def figure_scatter(
             if pts:
                 x, y = np.array(pts).T
                 ax.scatter(x, y, s=9, alpha=0.6, color=_color(k), label=v if i == 0 else None)
-        ax.axhline(z_min_m, color="k", ls="--", lw=1)
+        ax.axhline(collision_radius_m, color="k", ls="--", lw=1)
         ax.set_xlabel(col, fontsize=8)
         ax.set_ylabel("min separation (m)", fontsize=8)
         ax.tick_params(labelsize=7)
@@ -148,13 +150,13 @@ def figure_scatter(
         ax.grid(alpha=0.3)
     if len(variants) > 1:
         fig.legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Minimum separation against {title} (dashed: z_min)", fontsize=10)
+    fig.suptitle(f"Minimum separation against {title} (dashed: the collision radius)", fontsize=10)
     fig.tight_layout()
     return fig
 
 
 def figure_variants(
-    statistics: Mapping, rows: Sequence[Mapping], variants: Sequence[str], z_min_m: float
+    statistics: Mapping, rows: Sequence[Mapping], variants: Sequence[str], collision_radius_m: float
 ) -> Figure:
     """Variants side by side: collision rate, completion rate (95 % intervals), minimum separation."""
     fig = Figure(figsize=(12, 4))
@@ -181,7 +183,7 @@ def figure_variants(
         if d:
             jitter = (np.random.default_rng(k).random(len(d)) - 0.5) * 0.3  # presentation only, seeded
             ax.scatter(k + jitter, d, s=6, alpha=0.4, color=_color(k))
-    ax.axhline(z_min_m, color="k", ls="--", lw=1, label="z_min")
+    ax.axhline(collision_radius_m, color="k", ls="--", lw=1, label="collision radius")
     ax.set_xticks(x, variants)
     ax.set_ylabel("minimum separation (m)")
     ax.set_title("minimum separation per run", fontsize=9)
@@ -307,16 +309,18 @@ def _stat_rows(name: str, s: Mapping) -> str:
     tc = s["time_to_complete_s"] or {}
     status = ", ".join(f"{k} {v}" for k, v in s["status"].items())
     return (
-        f"| {name} | {s['runs']} | {status} | {_rate_text(s['collision'])} | {_rate_text(s['completion'])} | "
+        f"| {name} | {s['runs']} | {status} | {_rate_text(s['collision'])} | {_rate_text(s['nmac'])} | "
+        f"{_rate_text(s['loss_of_separation'])} | {_rate_text(s['completion'])} | "
         f"{_fmt(ms.get('min'))} / {_fmt(ms.get('p05'))} / {_fmt(ms.get('median'))} | "
         f"{_fmt(tc.get('median'))} / {_fmt(tc.get('p95'))} |"
     )
 
 
 _TABLE_HEAD = (
-    "| group | runs | status | collision rate [95 % CI] | completion rate [95 % CI] | "
-    "min separation min / p05 / median (m) | time to complete median / p95 (s) |\n"
-    "|---|---|---|---|---|---|---|"
+    "| group | runs | status | collision rate [95 % CI] | NMAC rate [95 % CI] | loss-of-separation rate "
+    "[95 % CI] | completion rate [95 % CI] | min separation min / p05 / median (m) | "
+    "time to complete median / p95 (s) |\n"
+    "|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -341,16 +345,17 @@ def write_report(
     variants = [v.name for v in spec.variants]
     total = statistics["total_runs"]
     builders: dict[str, Callable[[], Figure]] = {
-        "min_separation_ecdf.png": lambda: figure_ecdf(rows, variants, spec.z_min_m),
+        "min_separation_ecdf.png": lambda: figure_ecdf(rows, variants, spec.collision_radius_m),
         "time_to_complete_hist.png": lambda: figure_time_hist(rows, variants),
     }
     for d in spec.dispersions:
         cols = [t.column for t in d.targets]
         builders[f"min_separation_vs_{d.name.replace('.', '_')}.png"] = lambda cols=cols, name=d.name: (
-            figure_scatter(rows, variants, cols, name, spec.z_min_m)
+            figure_scatter(rows, variants, cols, name, spec.collision_radius_m)
         )
     if len(variants) > 1:
-        builders["variants.png"] = lambda: figure_variants(statistics, rows, variants, spec.z_min_m)
+        builders["variants.png"] = lambda: figure_variants(statistics, rows, variants,
+                                                           spec.collision_radius_m)
     if spec.sweep is not None:
         builders["sweep.png"] = lambda: figure_sweep(statistics, variants)
     drawn = []
@@ -372,9 +377,16 @@ def write_report(
         f"campaign seed {spec.settings.seed}; "
         f"{spec.runs} draws x {len(spec.cells())} cell(s) x {len(variants)} variant(s) = {total} runs",
         f"- finished: {s['finished_runs']} of {total}" + (" (interrupted)" if s["interrupted"] else ""),
-        f"- a run collides if a pair came closer than z_min = {spec.z_min_m:g} m at any recorded step; "
+        f"- a run collides if a pair came closer than the collision radius "
+        f"{spec.collision_radius_m:g} m ([safety]) at "
+        "any time (continuous between the recorded steps); "
         f"rates over flown runs, 95 % Clopper-Pearson intervals",
     ]
+    rd = s.get("redraws")
+    if rd:
+        why = ", ".join(f"{k} {v}" for k, v in rd["by_reason"].items())
+        lines.append(f"- redraws: {rd['draws_redrawn']} of {rd['draws']} draws redrawn, "
+                     f"{rd['rejected_attempts']} rejected attempts ({why})")
     th = s["throughput"]
     if th["runs_per_minute"]:
         lines.append(

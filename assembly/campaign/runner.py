@@ -347,6 +347,7 @@ def _write_run_files(out_dir: Path, spec: CampaignSpec, plan: list[PlannedRun]) 
             "seed": p.seed,
             "fdm": spec.settings.backend,
             "redraws": p.redraws,
+            "redraw_reasons": list(p.redraw_reasons),
             "values": p.values,
             "invalid_reason": p.invalid_reason or None,
             "replay": adapter.replay_command(scenario, p.seed, spec.settings.backend) if p.valid else None,
@@ -367,6 +368,7 @@ def _plan_row(p: PlannedRun) -> dict:
         "variant": p.variant,
         "seed": p.seed,
         "redraws": p.redraws,
+        "redraw_reasons": " ".join(p.redraw_reasons),
         **p.cell_values,
         **p.values,
     }

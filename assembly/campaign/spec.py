@@ -363,8 +363,8 @@ class CampaignSpec:
         At least one (``base``, no settings, when the spec has none).
     duration_s : float
         Simulated time of every run.
-    z_min_m : float
-        The base scenario's collision radius (reports).
+    collision_radius_m : float
+        The base scenario's [safety] collision radius (reports).
     """
 
     path: Path
@@ -378,7 +378,7 @@ class CampaignSpec:
     sweep: Sweep | None
     variants: tuple[Variant, ...]
     duration_s: float
-    z_min_m: float
+    collision_radius_m: float
 
     @property
     def name(self) -> str:
@@ -515,7 +515,7 @@ def load_campaign(name_or_path: str | Path) -> CampaignSpec:
         sweep=sweep,
         variants=variants,
         duration_s=float(duration),
-        z_min_m=float(base.apf.z_min_m),
+        collision_radius_m=float(base.safety.collision_radius_m),
     )
     checker.combinations(spec)
     return spec

@@ -6,8 +6,10 @@ each variant):
 * a run has *flown* when it has a minimum separation (status ``completed``, ``failed``,
   ``diverged`` or ``interrupted``); ``error`` and ``invalid`` rows have not, and are counted
   by status only;
-* a flown run *collides* if any pair came closer than the scenario's z_min at any recorded
-  step (the mission summary's ``collisions`` list, ``runs.csv`` column ``collisions`` > 0);
+* a flown run *collides* if any pair came closer than the scenario's ``[safety]`` collision
+  radius at any time (continuous between recorded steps; the mission summary's ``collisions``
+  list, ``runs.csv`` column ``collisions`` > 0); it has an *NMAC* or a *loss of separation*
+  when ``runs.csv``'s ``nmacs`` or ``losses_of_separation`` is > 0 (the ``[safety]`` boxes);
 * a flown run *completes* when its status is ``completed`` (the formation completed within
   the duration);
 * rates are k / flown with the exact (Clopper-Pearson) two-sided interval at
@@ -29,6 +31,7 @@ from typing import Iterable, Mapping
 import numpy as np
 from scipy import stats as sps
 
+from assembly.campaign.plan import REDRAW_REASONS
 from assembly.campaign.spec import CampaignSpec
 from assembly.campaign.table import parse_cell
 
@@ -38,6 +41,7 @@ __all__ = [
     "FLOWN_STATUSES",
     "clopper_pearson",
     "group_statistics",
+    "redraw_statistics",
     "paired",
     "campaign_statistics",
     "collided",
@@ -95,7 +99,8 @@ def _quantiles(values: list[float]) -> dict | None:
 
 
 def group_statistics(rows: Iterable[Mapping]) -> dict:
-    """Counts by status, collision and completion rates, quantiles, for one group of rows."""
+    """Counts by status, collision, NMAC, loss-of-separation and completion rates, quantiles, for one
+    group of rows."""
     rows = list(rows)
     status: dict[str, int] = {}
     for r in rows:
@@ -107,12 +112,34 @@ def group_statistics(rows: Iterable[Mapping]) -> dict:
         "status": dict(sorted(status.items())),
         "flown": len(fl),
         "collision": _rate(sum(1 for r in fl if collided(r)), len(fl)),
+        "nmac": _rate(sum(1 for r in fl if (number(r, "nmacs") or 0) > 0), len(fl)),
+        "loss_of_separation": _rate(sum(1 for r in fl if (number(r, "losses_of_separation") or 0) > 0),
+                                    len(fl)),
         "completion": _rate(len(done), len(fl)),
         "min_separation_m": _quantiles([number(r, "min_separation_m") for r in fl]),
         "time_to_complete_s": _quantiles(
             [v for v in (number(r, "time_to_complete_s") for r in done) if v is not None]
         ),
     }
+
+
+def redraw_statistics(rows: Iterable[Mapping]) -> dict:
+    """The draws that were redrawn and why, counted once per draw (every cell and variant of a
+    draw shares its attempts): ``{"draws": draws seen, "draws_redrawn": draws with at least one
+    rejected attempt, "rejected_attempts": in all, "by_reason": {reason: rejected attempts}}``
+    over :data:`assembly.campaign.plan.REDRAW_REASONS`."""
+    first: dict[int, Mapping] = {}
+    for r in rows:
+        first.setdefault(int(number(r, "draw")), r)
+    by_reason = dict.fromkeys(REDRAW_REASONS, 0)
+    redrawn = 0
+    for r in first.values():
+        reasons = str(r.get("redraw_reasons") or "").split()
+        redrawn += bool(reasons)
+        for why in reasons:
+            by_reason[why if why in by_reason else "other"] += 1
+    return {"draws": len(first), "draws_redrawn": redrawn, "rejected_attempts": sum(by_reason.values()),
+            "by_reason": by_reason}
 
 
 def paired(rows: Iterable[Mapping], a: str, b: str) -> dict:
@@ -181,7 +208,7 @@ def campaign_statistics(
         "backend": spec.settings.backend,
         "seed": spec.settings.seed,
         "duration_s": spec.duration_s,
-        "z_min_m": spec.z_min_m,
+        "collision_radius_m": spec.collision_radius_m,
         "runs_per_cell": spec.runs,
         "total_runs": total_runs,
         "finished_runs": len(rows),
@@ -194,6 +221,7 @@ def campaign_statistics(
             "workers": workers,
             "runs_per_minute": 60.0 * flown_now / elapsed_s if elapsed_s > 0 and flown_now else None,
         },
+        "redraws": redraw_statistics(rows),
         "all": group_statistics(rows),
         "variants": {v: group_statistics(r for r in rows if r["variant"] == v) for v in variants},
     }

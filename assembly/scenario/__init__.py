@@ -41,6 +41,7 @@ from assembly.graphs import g1_edges as generated_g1_edges
 from assembly.graphs import strong_components
 from assembly.path_following import PathFollowerGains
 from assembly.sensors import NavigationParams
+from assembly.separation import SafetyParams
 from assembly.shapes import SHAPES, VERTICAL_RULES, formation_offsets
 from assembly.stretch import STRETCH_METHODS
 from assembly.topology import TopologyParams
@@ -57,7 +58,8 @@ from simbase.schema import (
 from simbase.units import DEG_TO_RAD
 
 __all__ = [
-    "ScenarioError", "Scenario", "load_scenario", "resolve_path", "SECTIONS", "scenario_key_table",
+    "ScenarioError", "START_TOO_CLOSE", "START_CONFLICT",
+    "Scenario", "load_scenario", "resolve_path", "SECTIONS", "scenario_key_table",
     "apply_overrides", "MAX_DURATION_S", "SCENARIO_DIR",
     "RunSettings", "Rates", "AircraftSet", "Speeds", "GroundStationParams", "Formation", "Phases",
     "AllocationParams", "Dubins", "Gains", "GuidanceParams", "AvoidanceParams", "OutputParams", "FrameParams",
@@ -71,7 +73,19 @@ DEG = DEG_TO_RAD
 
 
 class ScenarioError(ConfigError):
-    """A scenario file is missing, unreadable or invalid (one line: file, key, value, expected)."""
+    """A scenario file is missing, unreadable or invalid (one line: file, key, value, expected).
+
+    ``kind`` names the rule a few errors break, for the campaigns' redraw reasons:
+    :data:`START_TOO_CLOSE`, :data:`START_CONFLICT`, or "" for every other.
+    """
+
+    def __init__(self, message: str, kind: str = ""):
+        super().__init__(message)
+        self.kind = kind
+
+
+START_TOO_CLOSE = "start_too_close"  # two starts within the [safety] collision radius
+START_CONFLICT = "start_conflict"  # two start states would pass within it inside the start horizon
 
 
 # ---------------------------------------------------------------------------- sections
@@ -84,6 +98,10 @@ class RunSettings(Section):
     duration_s: float = param(450.0, "simulated time of a run (the paper's formation completes at ~330 s)",
                               unit="s", lo=0.0, hi=MAX_DURATION_S, lo_open=True)
     seed: int = param(0, "seed of every random draw of a run (message loss, ...)", unit="1", lo=0)
+    end_after_complete_s: float | None = param(
+        None, "end the run this long after the fleet has COMPLETE (status completed), instead of flying the "
+        "whole duration: for campaigns whose question is the assembly (a fault scheduled later is then not "
+        "flown)", unit="s", lo=0.0, optional=True, default_text="none: fly the whole duration")
 
 
 @dataclass(frozen=True)
@@ -131,7 +149,7 @@ class AircraftSet(Section):
                                   shape=("N",), lo=0.0, lo_open=True, required=True)
     model: str = param("a4", "aircraft data file in data/aircraft", choices=tuple(available_aircraft()))
     start_conflict_horizon_s: float = param(
-        6.0, "starts whose straight-line motion brings a pair within z_min "
+        6.0, "starts whose straight-line motion brings a pair within the collision radius "
         "sooner than this are rejected: from a standing start the A4 needs "
         "about 6 s to open z_min (roll-in 1.5 s, then 40 deg bank by both; "
         "or 8 deg climb and descent after 2 s)", unit="s", lo=0.0, hi=60.0)
@@ -241,6 +259,10 @@ class Formation(Section):
         120.0, "loose -> tight offsets blended over this time (Section 3.5's "
         "time-related compression); with compression_rule = \"speed_authority\" "
         "the shortest", unit="s", lo=0.0, lo_open=True)
+    tight_slots: str = param(
+        "allocated", "the tight slot of each aircraft: its allocated point's (the paper, Section 3.5) or "
+        "re-assigned by position when the tight phase starts (positions: a linear assignment on the "
+        "track-frame positions about their centroid, docs/model.md 9.3)", choices=("allocated", "positions"))
     compression_rule: str = param(
         "speed_authority", "fixed (compression_time_s) or speed_authority (longer "
         "where the slots would move faster than compression_speed_fraction of what the "
@@ -435,9 +457,19 @@ class AvoidanceParams(Section):
         "the tactical layer)", unit="m", lo=0.0, lo_open=True, optional=True,
         default_text="1.2 vertical_separation_m")
     detector: str = param(
-        "cpa", "layered: the tactical conflict test: separation at the closest approach inside the horizon "
-        "(cpa) or the loss-of-separation intervals entered inside it (intervals, the state-based standard; "
+        "intervals", "layered: the tactical conflict test: the loss-of-separation intervals entered inside "
+        "the horizon (intervals, the state-based standard) or separation at the closest approach inside it "
+        "(cpa, the detector of earlier versions; "
         "assembly.conflict_detection)", choices=("cpa", "intervals"))
+    resolution_spread_m: float | None = param(
+        None, "layered: altitude step between the members of a tactical conflict group (above the vertical "
+        "standard, so that altitude-hold errors at the crossing do not lose it)", unit="m", lo=0.0,
+        lo_open=True, optional=True, default_text="layer_spacing_m")
+    resolution_owns_vertical: bool = param(
+        True, "layered: while an aircraft resolves, the potential field's vertical part is added to its "
+        "flight path only where it widens its group's vertical spread (up above the group's mean, down "
+        "below it, none for the middle one): the field cannot push it towards the aircraft the spread "
+        "separates it from (it still acts horizontally)")
     lookahead_s: float | None = param(
         None, "layered: the horizon of the tactical conflict prediction", unit="s",
         lo=0.0, hi=300.0, lo_open=True, optional=True,
@@ -474,8 +506,9 @@ class AvoidanceParams(Section):
         if look is None:
             need = self.response_time_s + vsep / (2.0 * V_min * math.sin(self.resolution_climb_angle_rad))
             look = max(2.0 * need, comm_radius_m / (2.0 * V_max))
+        spread = layer if self.resolution_spread_m is None else self.resolution_spread_m
         return self.replace(separation_m=sep, vertical_separation_m=vsep, layer_spacing_m=layer,
-                            lookahead_s=look)
+                            resolution_spread_m=spread, lookahead_s=look)
 
 
 @dataclass(frozen=True)
@@ -511,7 +544,7 @@ SECTIONS: dict[str, type] = {
     "guidance": GuidanceParams, "avoidance": AvoidanceParams, "apf": ApfParams,
     "path_following": PathFollowerGains, "inner_loop": InnerLoopGains, "disturbance": DisturbanceConfig,
     "wind": WindParams, "comms": CommsParams, "navigation": NavigationParams, "loss": LossParams,
-    "outputs": OutputParams,
+    "safety": SafetyParams, "outputs": OutputParams,
     "frame": FrameParams,
 }
 FAULTS_KEY = "faults"  # the one top-level array of tables: [[faults]] (assembly.faults)
@@ -557,6 +590,7 @@ class Scenario:
     comms: CommsParams
     navigation: NavigationParams
     loss: LossParams
+    safety: SafetyParams
     outputs: OutputParams
     frame: FrameParams
     g1_edges: tuple
@@ -796,8 +830,9 @@ class _Checks:
     def __init__(self, path: Path, n: int, sec: dict):
         self.path, self.n, self.sec = path, n, sec
 
-    def err(self, section: str, key: str, value, expected: str) -> ScenarioError:
-        return ScenarioError(f"{self.path}: [{section}] {key} = {format_value(value)}: expected {expected}")
+    def err(self, section: str, key: str, value, expected: str, kind: str = "") -> ScenarioError:
+        return ScenarioError(f"{self.path}: [{section}] {key} = {format_value(value)}: expected {expected}",
+                             kind=kind)
 
     def formation(self) -> Formation:
         f = self.sec["formation"]
@@ -884,11 +919,12 @@ class _Checks:
         p = ac.position_m
         d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1) + np.eye(n) * 1e18
         i, j = sorted(np.unravel_index(np.argmin(d), d.shape))
-        z_min = self.sec["apf"].z_min_m
+        z_min = self.sec["safety"].collision_radius_m
         if d[i, j] <= z_min:
             raise self.err("aircraft", f"position_m[{j}]", p[j].tolist(),
-                           f"aircraft {j + 1} to start more than z_min = {z_min:g} m from aircraft {i + 1} "
-                           f"(they are {d[i, j]:.1f} m apart)")
+                           f"aircraft {j + 1} to start more than the collision radius [safety] "
+                           f"collision_radius_m = {z_min:g} m from aircraft {i + 1} "
+                           f"(they are {d[i, j]:.1f} m apart)", kind=START_TOO_CLOSE)
         H = ac.start_conflict_horizon_s
         if H > 0.0:  # straight-line closest approach of the start states, level, within H
             v = np.stack([ac.speed_mps * np.cos(ac.yaw_rad), ac.speed_mps * np.sin(ac.yaw_rad), np.zeros(n)],
@@ -903,8 +939,8 @@ class _Checks:
                 raise self.err(
                     "aircraft", f"yaw_deg[{j}]", round(math.degrees(float(ac.yaw_rad[j])), 6),
                     f"starts not already in conflict: aircraft {i + 1} and {j + 1} would pass "
-                    f"{dc[i, j]:.0f} m apart (z_min = {z_min:g} m) {tc[i, j]:.1f} s after the start, "
-                    f"sooner than [aircraft] start_conflict_horizon_s = {H:g} s")
+                    f"{dc[i, j]:.0f} m apart (collision radius {z_min:g} m) {tc[i, j]:.1f} s after the "
+                    f"start, sooner than [aircraft] start_conflict_horizon_s = {H:g} s", kind=START_CONFLICT)
         for a, pt in self.sec["allocation"].fixed.items():
             if not 1 <= a <= n:
                 raise self.err("allocation", f"fixed.{a}", pt, f"an aircraft number in 1..{n} as the key")

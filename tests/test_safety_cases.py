@@ -1,0 +1,70 @@
+"""Regression: dispersed draws that collided under the layered method (tests/cases/*.toml).
+
+* ``three_way_crossing.toml``: U3 and U4 passed 141 m apart at 82.8 s while both resolved against
+  U5; the closest-approach detector saw the U3-U4 conflict 7.1 s ahead, too late.
+* ``field_squeeze.toml``: with the interval detector, U3 and U4 passed 147 m apart at 85.3 s:
+  U3, resolving upwards against U4, was pushed down by the potential field of U2 above it.
+
+Both now keep every pair above the collision radius through the encounter (the first 120 s), on
+the analytic backend in the default suite and on JSBSim in the slow one. Switching
+``[avoidance] resolution_owns_vertical`` off brings the second collision back: the key is what
+fixed it.
+"""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from assembly.results import run_mission
+
+CASES = Path(__file__).parent / "cases"
+
+
+def _fly(name: str, fdm: str = "analytic", **overrides):
+    return run_mission(CASES / f"{name}.toml", fdm=fdm, duration_s=120.0, overrides=overrides or None).summary
+
+
+@pytest.mark.parametrize("name", ["three_way_crossing", "field_squeeze"])
+def test_the_draws_that_collided_keep_every_pair_apart(name):
+    s = _fly(name)
+    assert s["collisions"] == [] and s["safety"]["collision"]["events"] == 0
+    assert s["min_separation_m"] > s["safety"]["collision_radius_m"]
+
+
+def test_the_field_pushing_a_resolving_aircraft_vertically_is_what_collided():
+    s = _fly("field_squeeze", **{"avoidance.resolution_owns_vertical": False})
+    assert [c["pair"] for c in s["collisions"]] == ["3-4"]
+    assert 80.0 < s["collisions"][0]["min_t_s"] < 90.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["three_way_crossing", "field_squeeze"])
+def test_the_draws_that_collided_keep_every_pair_apart_on_jsbsim(name):
+    s = _fly(name, fdm="jsbsim")
+    assert s["collisions"] == [] and s["min_separation_m"] > s["safety"]["collision_radius_m"]
+
+
+@pytest.mark.parametrize("duration_s, says", [
+    (60.0, r"fleet phase POINT_ASSEMBLY: not arrived U1, U2, U3, U4, U5\)"),
+    (190.0, r"fleet phase TIGHT: slot errors U\d \d+ m, U\d \d+ m, U\d \d+ m \(complete below 20 m\)"),
+])
+def test_a_run_that_does_not_complete_says_what_holds_it_back(duration_s, says):
+    s = run_mission("paper", fdm="analytic", duration_s=duration_s).summary
+    assert s["status"] == "failed"
+    assert re.search(says, s["reason"]), s["reason"]
+
+
+def test_a_run_can_end_a_set_time_after_the_fleet_completes():
+    """[scenario] end_after_complete_s: the same flight up to then, bit for bit, ended there."""
+    full = run_mission("paper", fdm="analytic")
+    short = run_mission("paper", fdm="analytic", overrides={"scenario.end_after_complete_s": 5.0})
+    s, f = short.summary, full.summary
+    assert s["status"] == "completed" and f["sim_time_s"] == 450.0
+    t_complete = f["phase_start_s"]["complete"]
+    assert s["sim_time_s"] == pytest.approx(t_complete + 5.0 + 0.1, abs=1e-6)  # the step after t + 5 s
+    for key in ("phase_start_s", "arrival_times_s", "assignment"):
+        assert s[key] == f[key]
+    n = len(short.trajectory)
+    assert short.trajectory.equals(full.trajectory.iloc[:n])
