@@ -1,4 +1,5 @@
-"""Linearisation of a trimmed fleet and identification of its rigid-body modes (README "Cross-validation").
+"""Linearisation of a trimmed fleet and identification of its rigid-body modes (docs/results.md
+"Cross-validation").
 
 The Jacobians come from central finite differences of
 :meth:`aircraft.fdm.LinearizableFDM.derivative_at` — the same code for the analytic and the

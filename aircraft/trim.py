@@ -162,7 +162,7 @@ def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
     return out
 
 
-# Cross-validation targets (analytic A4 vs JSBSim A4), README "Cross-validation".
+# Cross-validation targets (analytic A4 vs JSBSim A4), docs/results.md "Cross-validation".
 CROSS_VALIDATION_SPEEDS_MPS: tuple[float, ...] = (130.0, 150.0, 170.0)
 CROSS_VALIDATION_SCALES: tuple[float, ...] = (1.0, 1.5)
 CROSS_VALIDATION_ALTITUDE_M = 3000.0

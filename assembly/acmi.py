@@ -1,4 +1,4 @@
-"""Tacview ACMI 2.2 export of a recorded flight (README "Outputs").
+"""Tacview ACMI 2.2 export of a recorded flight (docs/outputs.md).
 
 Format (Tacview "Technical Reference – ACMI flight recordings 2.2"): a UTF-8 text file
 whose two mandatory first lines are ``FileType=text/acmi/tacview`` and ``FileVersion=2.2``;

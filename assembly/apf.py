@@ -61,10 +61,18 @@ class ApfParams(Section):
                            "spacing and at most R_c)", unit="m", lo=0.0, lo_open=True)
     continuous_force: bool = param(True, "subtract the force at z_max, so that the force is continuous there "
                                    "(the paper's Phi as written: False, the force drops to 0 at z_max)")
+    tight_range_m: float | None = param(
+        None, "in TIGHT, an aircraft feels the field only of aircraft closer than this: the tight slots are "
+        "about z_max apart, and the field of a neighbour a few hundred metres off its slot can hold the "
+        "consensus pull (a deadlock; docs/model.md 9.3)", unit="m", lo=0.0, lo_open=True, optional=True,
+        default_text="none: z_max, the paper's field")
 
     def check(self):
         if not self.z_min_m < self.z_max_m:
             raise FieldError("z_max_m", self.z_max_m, f"a value above z_min_m = {self.z_min_m:g} m")
+        if self.tight_range_m is not None and not self.z_min_m < self.tight_range_m <= self.z_max_m:
+            raise FieldError("tight_range_m", self.tight_range_m,
+                             f"a range in (z_min_m, z_max_m] = ({self.z_min_m:g}, {self.z_max_m:g}] m")
 
 
 def _g(z, p: ApfParams):

@@ -1,5 +1,5 @@
 """Tactical avoidance in flight: closest-point-of-approach prediction and resolution manoeuvres
-(the ``layered`` avoidance method, README "Safe assembly").
+(the ``layered`` avoidance method, docs/results.md "Safe assembly").
 
 Each aircraft i predicts, for every aircraft j it knows of (its beliefs ``Xh[i, j]``, among
 the aircraft it hears within R_c or through G1), the closest point of approach of the two

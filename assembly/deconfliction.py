@@ -1,5 +1,5 @@
 """Strategic deconfliction at allocation time: 4-D conflict detection on the planned paths and
-transit altitude layers (the ``layered`` avoidance method, README "Safe assembly").
+transit altitude layers (the ``layered`` avoidance method, docs/results.md "Safe assembly").
 
 Once the allocation has planned every aircraft's Dubins path, :func:`predict_positions`
 flies each path in space and time as the guidance will: at the time-coordinated speed

@@ -24,7 +24,7 @@ the time inside the run, at most one fault per aircraft, and at least two aircra
 ``[loss]`` (:class:`LossParams`) holds every choice of the response: the heartbeats and their
 time-out (detection, :mod:`assembly.heartbeat`), the slot rule and the hysteresis of the
 re-allocation (:mod:`assembly.reallocation`), the re-forming time, and the glide of an
-aircraft whose engine failed (README "Interpretation of the paper", "Losing an aircraft").
+aircraft whose engine failed (docs/interpretation.md, "Losing an aircraft").
 """
 
 from __future__ import annotations

@@ -41,8 +41,8 @@ a bidirectional ring has lambda_2 = 2 - 2 cos(2 pi / N) (N >= 3).
 balanced digraph, half the Laplacian of its mirror graph, which bounds the disagreement's
 decay rate from below).
 
-Losing a node (:func:`bypass_repair`, the bypass rule of the project's loss handling, README
-"Interpretation of the paper"): when aircraft k leaves the fleet its edges go with it; if
+Losing a node (:func:`bypass_repair`, the bypass rule of the project's loss handling,
+docs/interpretation.md): when aircraft k leaves the fleet its edges go with it; if
 the rest is not strongly connected, every predecessor j of k (edge j -> k) is linked to
 every successor i of k (edge k -> i), i != j. Any directed path of G1 through k, ... j ->
 k -> i ..., is then replaced by ... j -> i ..., so the survivors of a strongly connected G1

@@ -398,6 +398,8 @@ class FleetGuidance:
         self.slot_permutation: dict[int, int] = {}  # aircraft -> the aircraft whose tight slot it took
         self.paths: list | None = None  # each aircraft's path (DubinsPath) and altitude profile (or None)
         self.profiles: list | None = None
+        self.assignment: np.ndarray | None = None  # (N,) int, each aircraft's 0-based point, once allocated
+        self.follow: pf.FollowCommand | None = None  # the path follower's output of the last step (or None)
         # the fused command step (assembly.guidance_kernel) on the numba path, with its constants
         self._command_params = None
         if method == "numba":
@@ -436,6 +438,7 @@ class FleetGuidance:
         if sorted(a.tolist()) != list(range(self.n)):
             raise ValueError(f"start_assembly: assignment {a.tolist()}: "
                              f"expected a permutation of 0..{self.n - 1}")
+        self.assignment = a.copy()
         self.loose_offsets_m = np.asarray(self.sc.formation.loose_offsets_m, dtype=float)[a]
         self.tight_offsets_m = np.asarray(self.sc.formation.tight_offsets_m, dtype=float)[a]
         self._slots_pending = self.sc.formation.tight_slots == "positions"
@@ -569,6 +572,7 @@ class FleetGuidance:
             fc = pf.follow(self.tracks, P, X[:, _IPSI], X[:, _IV], self.sc.path_following, self._s_prev,
                            method=method)
             self._s_prev = fc.s_m
+            self.follow = fc
             remaining = fc.remaining_m
             dP = P - self.points_m
             events += mach.update(t, X, remaining, np.sqrt(np.einsum("ij,ij->i", dP, dP)), frame=self.frame,

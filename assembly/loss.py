@@ -6,7 +6,7 @@ mission calls it at four places (:mod:`assembly.mission`): at the start of each 
 (:meth:`LossResponse.step`), for what is recorded (:meth:`LossResponse.record`) and on the
 controls sent to the FDM (:meth:`LossResponse.controls`).
 
-The sequence (README "Losing an aircraft"):
+The sequence (docs/results.md "Losing an aircraft"):
 
 1. **Fault** at ``t_s`` (event ``aircraft_lost``). "lost": the aircraft leaves the simulation
    (recorded as NaN from then on, masked from every graph, the field and the pair safety; the
@@ -354,9 +354,24 @@ class LossResponse:
                 ]
             )
 
-    def note_commands(self, cmd: np.ndarray) -> None:
-        """The guidance's commands of a step before any fault (a radio failure holds the last ones)."""
-        self._last_cmd[:] = cmd
+    def note_commands(self, cmd: np.ndarray, aircraft: np.ndarray | None = None) -> None:
+        """The commands flown at a step (a radio failure holds the last ones).
+
+        Parameters
+        ----------
+        cmd : (N, 4) the step's commands in the navigation frame
+        aircraft : (N,) bool, optional, the aircraft whose commands these are (None: all)
+        """
+        if aircraft is None:
+            self._last_cmd[:] = cmd
+        else:
+            self._last_cmd[aircraft] = cmd[aircraft]
+
+    @property
+    def guided(self) -> np.ndarray:
+        """(N,) bool: the aircraft flying the guidance's commands: in the simulation, neither
+        holding (a radio failure, a live aircraft declared lost) nor gliding (an engine failure)."""
+        return self.present & ~np.isfinite(self._hold[:, 0]) & ~self.engine_out
 
     # ------------------------------------------------------------------ 4-5: the switch
     def _switch(self, t: float, X: np.ndarray) -> list:
@@ -529,7 +544,7 @@ class LossResponse:
         return _pair_min_after(rec.t_s, rec.X[:, :, [S.x, S.y, S.h]], t0)
 
     def summary(self) -> dict:
-        """The summary keys of a run with faults (README "Outputs")."""
+        """The summary keys of a run with faults (docs/outputs.md)."""
         mach = self.mission.guidance.machine
         faults = []
         for i in range(self.n):

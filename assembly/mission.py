@@ -15,13 +15,26 @@ A scenario with ``[[faults]]`` adds :class:`assembly.loss.LossResponse` (losing 
 heartbeats, the loss notice, re-allocation, G1 repair), called at four marked places: the
 start of a guidance step, the guidance step once a fault has happened, the record, and the
 controls (throttle 0 after an engine failure).
+
+A scenario with a user law (``[guidance] law = "module:Class"``, docs/laws.md) adds
+:class:`assembly.onboard.law_fleet.LawFleet`: after the guidance step (which keeps the phase
+machine, the coordination tables and the record running) every aircraft's law is called on its
+own state and inbox, and its commands replace the built-in ones on the way to the inner loop.
+The project's avoidance layers do not act then (the law flies its own); a law that fails ends
+the run "failed" (:class:`assembly.onboard.law.LawError`), with every output written.
+
+:meth:`Mission.run` is :meth:`Mission.start` and then, per guidance step,
+:meth:`Mission.begin_step` (everything before the laws' commands, with what each user law is
+handed) and :meth:`Mission.finish_step` (the laws' commands, the record, the flight). A driver
+that decides the commands itself between the two (``assembly.env``, docs/laws.md §8) steps the
+same code.
 """
 from __future__ import annotations
 
 import math
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -50,6 +63,7 @@ from assembly.ground_station import GroundStation
 from assembly.guidance import FleetGuidance
 from assembly.mission_outputs import DeferredInterrupt, write_outputs
 from assembly.onboard.coordination import COORD
+from assembly.onboard.law import PAPER_LAW, LawError
 from assembly.phases import Phase
 from assembly.recorder import GrowingArray, Recorder
 from assembly.relay import TableRelay
@@ -59,7 +73,7 @@ from assembly.stretch import stretch_paths
 from assembly.topology_field import pack_field_params, topology_and_field
 from simbase.angles import wrap_pi
 
-__all__ = ["MissionOptions", "check_compatible", "Mission", "graph_lambda2"]
+__all__ = ["MissionOptions", "GuidanceStep", "check_compatible", "Mission", "graph_lambda2"]
 
 _BANK_PITCH = slice(int(S.phi), int(S.phi) + 2)  # [phi, theta] (adjacent columns of S): the ESO error's
 
@@ -90,6 +104,38 @@ class MissionOptions:
             raise ValueError(f"MissionOptions topology = {self.topology!r}; expected 'variable' or 'static'")
         if self.method not in ("numba", "numpy"):
             raise ValueError(f"MissionOptions method = {self.method!r}; expected 'numba' or 'numpy'")
+
+
+@dataclass
+class GuidanceStep:
+    """One guidance step between :meth:`Mission.begin_step` and :meth:`Mission.finish_step`.
+
+    Attributes
+    ----------
+    t : float, s, the step's time
+    stop : bool, the run must stop here (the ground station or the loss notice gave up)
+    X_true : (N, 12) the FDM's states at ``t`` (``aircraft.S`` order)
+    X : (N, 12) the navigation states the laws read (ground speed and course in wind, noisy
+        with ``[navigation]`` noise)
+    events : list of (t, aircraft, event, detail), recorded by :meth:`Mission.finish_step`
+    cmd : (N, 4) or None, the built-in guidance's commands [V_cmd, phi_cmd, theta_cmd, psi_cmd]
+        (navigation frame; after a fault the loss response's overrides included)
+    A : (N, N) or None, the topology's weights to record
+    in_g1 : (N, N) bool or None, the G1 mask to record
+    after_fault : bool, the loss response flies this step (``LossResponse.step``)
+    views : list of N (OwnState, Inbox) or None, what each user law is handed (None: "paper")
+    """
+
+    t: float
+    stop: bool
+    X_true: np.ndarray
+    X: np.ndarray
+    events: list = field(default_factory=list)
+    cmd: np.ndarray | None = None
+    A: np.ndarray | None = None
+    in_g1: np.ndarray | None = None
+    after_fault: bool = False
+    views: list | None = None
 
 
 def check_compatible(scenario: Scenario, options: MissionOptions) -> None:
@@ -166,7 +212,11 @@ class Mission:
         # each aircraft's coordination table rides on its state messages (assembly.relay)
         self.relay = (None if self.network is None else
                       TableRelay(self.network, n, COORD.size))
-        self.guidance = FleetGuidance(sc, method=options.method, relay=self.relay)
+        # a user law (docs/laws.md) flies its own: the project's avoidance layers stay out of it
+        user_law = sc.guidance.law != PAPER_LAW
+        guidance_sc = sc.replace(avoidance=sc.avoidance.replace(method="paper")) if user_law else sc
+        self.guidance = FleetGuidance(guidance_sc, method=options.method, relay=self.relay)
+        self.laws = self._user_laws(sc) if user_law else None
         self.strategic_plan = None  # the layered method's strategic plan, once the paths are allocated
         self._transit_s = np.zeros(n)  # planned time of each aircraft in a transit layer, s
         self.rng = np.random.default_rng(options.seed)
@@ -194,7 +244,7 @@ class Mission:
         self.points_m = None
         self.trim_controls = None
         self.theta_trim = None
-        # ---- losing an aircraft (README "Losing an aircraft"): the faults and the response
+        # ---- losing an aircraft (docs/results.md "Losing an aircraft"): the faults and the response
         self.loss = None
         if sc.faults:
             from assembly.loss import LossResponse
@@ -202,6 +252,24 @@ class Mission:
             self.loss = LossResponse(self)
 
     # ------------------------------------------------------------------ set-up
+    def _user_laws(self, sc: Scenario):
+        """One ``[guidance] law`` per aircraft (:class:`assembly.onboard.law_fleet.LawFleet`), its
+        payloads on the message layer; a class that refuses its parameters is a ScenarioError."""
+        from assembly.law_loader import LawSpecError
+        from assembly.onboard.law_fleet import PAYLOAD_FIELDS, LawConstructionError, LawFleet
+        from assembly.scenario import ScenarioError
+        from simbase.schema import format_value
+
+        relay = None if self.network is None else TableRelay(self.network, self.n, PAYLOAD_FIELDS)
+        try:
+            return LawFleet(sc, relay=relay)
+        except LawSpecError as exc:
+            raise ScenarioError(f"{sc.path}: [guidance] law = {format_value(sc.guidance.law)}: "
+                                f"expected {exc}") from None
+        except LawConstructionError as exc:
+            raise ScenarioError(f"{sc.path}: [guidance] params = {format_value(sc.guidance.params)}: "
+                                f"expected parameters {sc.guidance.law} accepts; {exc}") from None
+
     def _start(self) -> None:
         sc = self.sc
         pos, yaw, V = sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps
@@ -345,13 +413,7 @@ class Mission:
         out_dir = None if out_dir is None else Path(out_dir)
         wall0 = time.perf_counter()
         status, reason, fault = "completed", "", {}
-        self._eso_t = GrowingArray(())
-        self._eso_att = GrowingArray((self.n, 2))  # phi, theta
-        self._eso_w1_hat = GrowingArray((self.n, 3))
-        self._control_k = 0
-        self._guidance_k = 0
-        self._links = np.zeros((self.n, self.n), dtype=bool)
-        self._apf_active = np.zeros(self.n, dtype=bool)
+        self._prepare_run()
         t = 0.0
         try:
             self._start()
@@ -385,6 +447,12 @@ class Mission:
         except TrimError as exc:  # before the first step: nothing flew
             status, reason = "failed", f"trim failed: {exc}"
             self.recorder.event(0.0, exc.aircraft or 0, "fault", str(exc))
+        except LawError as exc:  # a user law raised or returned unusable commands (docs/laws.md)
+            status, reason = "failed", str(exc)
+            fault = {"law_failure": {"aircraft": exc.aircraft, "t_s": exc.t_s, "what": exc.what}}
+            if exc.__cause__ is not None:
+                fault["law_traceback"] = "".join(traceback.format_exception(exc.__cause__))
+            self.recorder.event(exc.t_s, exc.aircraft, "fault", str(exc))
         except FDMError as exc:
             status, reason = "diverged", str(exc)
             fault = {"diverged_aircraft": exc.aircraft, "diverged_t_s": exc.t_s}
@@ -405,8 +473,55 @@ class Mission:
                 return summary
             return write_outputs(self, out_dir, summary, interrupt)
 
+    def _prepare_run(self) -> None:
+        """The run's accumulators and link state, empty (before :meth:`_start`)."""
+        self._eso_t = GrowingArray(())
+        self._eso_att = GrowingArray((self.n, 2))  # phi, theta
+        self._eso_w1_hat = GrowingArray((self.n, 3))
+        self._control_k = 0
+        self._guidance_k = 0
+        self._links = np.zeros((self.n, self.n), dtype=bool)
+        self._apf_active = np.zeros(self.n, dtype=bool)
+
+    def start(self) -> None:
+        """The run's first instant, for a driver that steps the mission itself (``assembly.env``).
+
+        Empties the accumulators, trims the fleet at the scenario's start and resets the inner
+        loop, as :meth:`run` does before its first step; then call :meth:`begin_step` and
+        :meth:`finish_step` once per guidance step (:meth:`run`'s loop is exactly that).
+
+        Raises
+        ------
+        aircraft.TrimError
+            The fleet cannot be trimmed at the scenario's start.
+        """
+        self._prepare_run()
+        self._start()
+
     def _guidance_step(self, t: float) -> bool:
         """One guidance step and the control/FDM steps under it; True if the run must stop."""
+        step = self.begin_step(t)
+        if step.stop:
+            return True
+        self.finish_step(step)
+        return False
+
+    def begin_step(self, t: float) -> GuidanceStep:
+        """The first part of a guidance step at ``t``: everything before the laws' commands.
+
+        Faults and the ground station, the navigation state, the beliefs, the topology, the
+        field and the built-in guidance step (phases, coordination tables, path follower) with
+        their events; with a user law, what every aircraft's law is handed
+        (:meth:`assembly.onboard.law_fleet.LawFleet.observe`).
+
+        Parameters
+        ----------
+        t : float, s, the FDM's time (``self.fdm.time_s``)
+
+        Returns
+        -------
+        GuidanceStep, for :meth:`finish_step` (``stop`` True: the run must stop, nothing flies)
+        """
         X = X_true = self.fdm.state()
         events = []
         if self.loss is not None:  # faults, heartbeats, the loss notice (assembly.loss)
@@ -414,12 +529,12 @@ class Mission:
             events += loss_events
             if stop:
                 self.recorder.events_from(events)
-                return True
+                return GuidanceStep(t, True, X_true, X_true)
         if not self.ground.ready:
             events += self.ground.update(t)
             if self.ground.failed:
                 self.recorder.events_from(events)
-                return True
+                return GuidanceStep(t, True, X_true, X_true)
             if self.ground.ready:
                 got_events, got = self.ground.deliver_assignment(t)
                 events += self._allocate(t, X, got)
@@ -434,13 +549,10 @@ class Mission:
             X = self.sensors.measure(X)
         Xh, heard, net_events = self._beliefs(t, X)
         events += net_events
-        if self.loss is not None and self.loss.started:  # after a fault: survivors, obstacles (assembly.loss)
+        after_fault = self.loss is not None and self.loss.started
+        if after_fault:  # after a fault: survivors, obstacles (assembly.loss)
             cmd, A, in_g1, step_events = self.loss.step(t, X, Xh, heard, self.theta_trim)
             events += step_events
-            cmd = self._air_relative(cmd)
-            Xr, ph, u, cr, air = self.loss.record(X_true, self.guidance.phase, self._controls_now(), cmd,
-                                                  self._air_now())
-            self.recorder.record_step(t, ph, Xr, u, cr, A, in_g1, air=air, check=False)
         else:
             if self._field_params is not None:  # the field from what the aircraft are told: one call
                 tf = topology_and_field(X, Xh, self._g1_mask, self._heard_all if heard is None else heard,
@@ -453,14 +565,58 @@ class Mission:
                                           heard=heard, method=self.method)
                 F, link_state = self._repulsion(X, Xh, topo), None
             A = topo.A
+            if self.sc.apf.tight_range_m is not None:
+                F = self._tight_field(X, Xh, A, F)
             out = self.guidance.step(t, X, A, F, theta_trim_rad=self.theta_trim, Xh=Xh, heard=heard)
             events += out.events
             events += self._topology_events(t, topo, F, link_state)
-            if self.loss is not None:
-                self.loss.note_commands(out.cmd)
-            cmd = self._air_relative(out.cmd)
-            self.recorder.record_step(t, self.guidance.phase, X_true, self._controls_now(), cmd, A,
+            cmd, in_g1 = out.cmd, self._g1_mask
+        # a user law: what every aircraft's law is handed, its own state and inbox (docs/laws.md)
+        views = None if self.laws is None else self.laws.observe(t, X, self.guidance, self.theta_trim)
+        return GuidanceStep(t, False, X_true, X, events, cmd, A, in_g1, after_fault, views)
+
+    def finish_step(self, step: GuidanceStep) -> None:
+        """The second part of a guidance step: the laws' commands, the record, the flight.
+
+        With a user law every aircraft's law is called on its view
+        (:meth:`assembly.onboard.law_fleet.LawFleet.decide`) and its commands replace the
+        built-in ones (after a fault, those of the aircraft the guidance still flies,
+        :attr:`assembly.loss.LossResponse.guided`: the others fly the loss response's); the
+        commands are turned into air-relative ones, the step is recorded with its events, and
+        the inner loop flies them over the guidance interval (the control and FDM steps).
+
+        Parameters
+        ----------
+        step : GuidanceStep, of :meth:`begin_step` (not stopped)
+
+        Raises
+        ------
+        assembly.onboard.law.LawError
+            A user law raised or returned unusable commands.
+        aircraft.FDMError
+            The FDM diverged.
+        """
+        t, X_true, cmd = step.t, step.X_true, step.cmd
+        if step.views is not None:  # the laws' commands (docs/laws.md)
+            law_cmd = self.laws.decide(t, step.views)
+            if step.after_fault:  # only the aircraft the guidance flies (assembly.env: faults)
+                g = self.loss.guided
+                cmd = np.array(cmd, dtype=float)
+                cmd[g] = law_cmd[g]
+                self.loss.note_commands(cmd, g)
+            else:
+                cmd = law_cmd
+        if self.loss is not None and not step.after_fault:
+            self.loss.note_commands(cmd)
+        cmd = self._air_relative(cmd)
+        if step.after_fault:
+            Xr, ph, u, cr, air = self.loss.record(X_true, self.guidance.phase, self._controls_now(), cmd,
+                                                  self._air_now())
+            self.recorder.record_step(t, ph, Xr, u, cr, step.A, step.in_g1, air=air, check=False)
+        else:
+            self.recorder.record_step(t, self.guidance.phase, X_true, self._controls_now(), cmd, step.A,
                                       self._g1_mask, air=self._air_now(), check=False)
+        A, events = step.A, step.events
         if self.network is not None and self._guidance_k % self.sc.rates.guidance_hz == 0:
             self._graph_log.append((t, graph_lambda2(A), int(np.count_nonzero(A))))
         self._guidance_k += 1
@@ -479,14 +635,13 @@ class Mission:
             self._control_k += self.control_per_guidance
             if rec.t_s >= self.sc.outputs.eso_transient_s:
                 self._accumulate_eso_error(rec.t_s, rec.X, rec.w1_hat)
-            return False
+            return
         for _ in range(self.control_per_guidance):
             self._control_step(cmd)
-        return False
 
     def _navigation_state(self, X: np.ndarray) -> np.ndarray:
-        """The state the guidance laws read. In still air it is the FDM's. In wind (README
-        "Interpretation": the laws guide the aircraft over the ground) its speed is the speed
+        """The state the guidance laws read. In still air it is the FDM's. In wind
+        (docs/interpretation.md: the laws guide the aircraft over the ground) its speed is the speed
         over the ground and its heading the course, so consensus and path following act on the
         motion the formation's geometry follows; :meth:`_air_relative` turns the commands back."""
         self._crab_rad = self._ground_minus_air = None
@@ -524,6 +679,20 @@ class Mission:
             Xh[never] = X[i]  # the receiver's own state: every difference with it is 0 (and A is 0)
         events = [(e.t, e.receiver, e.event, f"from U{e.sender}: {e.detail}") for e in view.events]
         return Xh, view.heard, events
+
+    def _tight_field(self, X: np.ndarray, Xh, A: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """``[apf] tight_range_m``: for the aircraft in TIGHT, the field without the pairs farther
+        apart than the range (their forces, computed as the field computes them, subtracted)."""
+        tight = self.guidance.machine.phase >= Phase.TIGHT
+        if not tight.any() or self.sc.comms.field_information == "sensed":
+            return F
+        P = X[:, S.x:S.h + 1]
+        Ph = P[None, :, :] if Xh is None else Xh[:, :, S.x:S.h + 1]
+        d = np.linalg.norm(P[:, None, :] - Ph, axis=-1)
+        far = (np.asarray(A) != 0) & (d > self.sc.apf.tight_range_m) & tight[:, None]
+        if not far.any():
+            return F
+        return F - apf.repulsive_force(X, far, self.sc.apf, Xh=Xh, method=self.method)
 
     def _repulsion(self, X: np.ndarray, Xh: np.ndarray, topo,
                    present: np.ndarray | None = None) -> np.ndarray:
@@ -700,6 +869,9 @@ class Mission:
             }
         else:
             s["avoidance"] = {"method": "paper"}
+        if self.laws is not None:  # a user law (docs/laws.md): it flies its own avoidance, if any
+            s["avoidance"] = {"method": "law"}
+            s["guidance_law"] = {"law": self.laws.spec, "params": self.laws.params}
         if self.loss is not None:  # lost aircraft, survivors, detection, re-allocations (assembly.loss)
             s.update(self.loss.summary())
         w = sc.wind

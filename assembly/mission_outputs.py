@@ -1,7 +1,7 @@
 """Writing a mission's outputs: every file whole, Ctrl-C deferred while they are written.
 
 :func:`write_outputs` writes ``trajectory.csv``, ``topology.csv``, ``events.csv``,
-``assembly.acmi``, the figures and, last, ``summary.json`` (README "Outputs"), each through a
+``assembly.acmi``, the figures and, last, ``summary.json`` (docs/outputs.md), each through a
 temporary file renamed into place, so an interrupted or failed run never leaves half a file.
 """
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Mission recorder and the run's output files (README "Outputs": the stable contract).
+"""Mission recorder and the run's output files (docs/outputs.md: the stable contract).
 
 :class:`Recorder` keeps one row per guidance step in numpy arrays that grow by doubling
 (memory proportional to the simulated time), so :meth:`Recorder.record_step` is a handful

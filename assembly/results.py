@@ -1,7 +1,7 @@
 """The Python API of a mission run: :func:`run_mission` returns a :class:`MissionResult`.
 
 For notebooks and scripts. The result's trajectories, topology and events are pandas
-DataFrames with the columns of the files ``python -m assembly.run`` writes (README "Outputs"),
+DataFrames with the columns of the files ``python -m assembly.run`` writes (docs/outputs.md),
 after the pattern of python-control's ``TimeResponseData.to_pandas()``; ``summary`` is the
 dict of ``summary.json``.
 

@@ -5,6 +5,7 @@ Examples
     python -m assembly.run --fdm jsbsim               # the paper scenario on JSBSim
     python -m assembly.run --fdm analytic --out runs/a --seed 3
     python -m assembly.run --topology static          # ablation: G1 only, no G2 links
+    python -m assembly.run --fdm analytic --animate   # and assembly.gif, the run as a moving picture
 
 Exit status: 0 when the run ends "completed"; 1 when it ends "interrupted", "diverged"
 or "failed" (every file recorded so far is still written); 2 for a user's mistake (bad
@@ -47,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--topology", choices=("variable", "static"), default=None,
                    help="variable: G1 + distance-based G2 (paper); static: G1 only (ablation)")
     p.add_argument("--turbulence", choices=("none", "light", "moderate", "severe"), default=None,
-                   help="MIL-F-8785C Dryden turbulence (sets [wind] severity; default: the scenario's)")
+                   help="MIL-F-8785C Dryden turbulence (sets [wind] severity, and unless --set otherwise "
+                        "the phase tests of data/scenarios/paper_turbulence.toml and at least its 600 s; "
+                        "default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="change one scenario value, e.g. --set comms.loss_probability=0.2 (a TOML value; "
                         "a bare word is a string); repeatable")
@@ -55,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-eso", action="store_true", help="plain backstepping: no ESO compensation")
     p.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary screen")
+    p.add_argument("--animate", action="store_true",
+                   help="after the outputs, also write assembly.gif into the output folder: the run as a "
+                        "moving picture (assembly.animation; python -m assembly.replay redraws it)")
     return p
 
 
@@ -100,6 +106,8 @@ def summary_screen(summary: dict) -> str:
              f"fdm / scenario    {summary['fdm']} / {summary['scenario']}   seed {summary['seed']}",
              f"sim / wall time   {summary['sim_time_s']:.1f} s / {summary['wall_time_s']:.1f} s"
              f"  ({summary['realtime_factor']:.0f}x real time)"]
+    if summary.get("guidance_law"):  # a user law (docs/laws.md)
+        lines.append(f"guidance law      {summary['guidance_law']['law']}")
     if summary.get("assignment"):
         lines.append("assignment        "
                      + ", ".join(f"U{k}->M{v}" for k, v in summary["assignment"].items()))
@@ -221,15 +229,38 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+# What --turbulence brings with it unless --set says otherwise: data/scenarios/paper_turbulence.toml's
+# phase tests (20 s speed averages, 2 m/s spreads; the paper's instantaneous 1 m/s cannot hold: the
+# airspeeds spread ~9 m/s in moderate turbulence) and at least its duration.
+TURBULENCE_PHASE_TESTS = {"phases.speed_average_s": 20.0, "phases.accompany_settle_speed_mps": 2.0,
+                          "phases.complete_speed_spread_mps": 2.0}
+TURBULENCE_MIN_DURATION_S = 600.0
+
+
 def _main(args) -> int:
     from assembly.scenario import ScenarioError, load_scenario
 
     try:
         check_args(args)
         overrides = parse_overrides(args.set)
+        notice = ""
         if args.turbulence is not None:
             overrides["wind.severity"] = args.turbulence
+            if args.turbulence != "none":  # the still-air phase tests cannot hold in turbulence
+                brought = {k: v for k, v in TURBULENCE_PHASE_TESTS.items() if k not in overrides}
+                overrides.update(brought)
+                if brought:
+                    notice = (f"--turbulence {args.turbulence}: the phase tests read "
+                              + ", ".join(f"{k.split('.', 1)[1]} = {v:g}" for k, v in brought.items())
+                              + " (as data/scenarios/paper_turbulence.toml; --set them to change)")
         scenario = load_scenario(args.scenario, overrides)
+        if (args.turbulence not in (None, "none") and args.duration is None
+                and "scenario.duration_s" not in overrides
+                and scenario.duration_s < TURBULENCE_MIN_DURATION_S):
+            args.duration = TURBULENCE_MIN_DURATION_S  # turbulence: the formation completes later
+            notice += f"; the run lasts {TURBULENCE_MIN_DURATION_S:g} s (--duration to change)"
+        if notice:  # even with --quiet: the run is not the one the scenario file describes
+            print(notice, file=sys.stderr)
         from assembly.mission import Mission, MissionOptions, check_compatible
 
         options = MissionOptions(
@@ -250,7 +281,11 @@ def _main(args) -> int:
     from simbase.compile_notice import compile_notice
 
     with compile_notice():  # one line if numba compiles kernels (a fresh checkout's first run)
-        mission = Mission(scenario, options)
+        try:
+            mission = Mission(scenario, options)
+        except ScenarioError as exc:  # a user law that refuses its [guidance.params] (docs/laws.md)
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         progress = None if args.quiet else ProgressBar(options.duration_s)
         try:
             summary = mission.run(out_dir, progress=progress)
@@ -261,7 +296,29 @@ def _main(args) -> int:
         print(summary["traceback"], file=sys.stderr, end="")
     if not args.quiet:
         print(summary_screen(summary))
-    return 0 if summary["status"] == "completed" else 1
+    animated = _animate(out_dir, scenario, summary, args.quiet) if args.animate else True
+    return 0 if summary["status"] == "completed" and animated else 1
+
+
+def _animate(out_dir: Path, scenario, summary: dict, quiet: bool) -> bool:
+    """``--animate``: ``assembly.gif`` into the run folder; False (and one line) if not written."""
+    if summary["status"] == "interrupted":
+        print("assembly.gif not written: the run was interrupted", file=sys.stderr)
+        return False
+    from assembly.animation import AnimationError, animate_run, describe_result  # matplotlib: only here
+
+    try:
+        result = animate_run(out_dir, out_dir / "assembly.gif",
+                             link_weight=scenario.outputs.link_event_weight)
+    except KeyboardInterrupt:
+        print("assembly.gif not written: interrupted", file=sys.stderr)
+        return False
+    except (AnimationError, OSError) as exc:
+        print(f"assembly.gif not written: {exc}", file=sys.stderr)
+        return False
+    if not quiet:
+        print(f"animation         {describe_result(result)}")
+    return True
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """The paper scenario in still air and a perfect network, against moderate turbulence with a
 10 m/s crosswind (``data/scenarios/paper_turbulence.toml``) and against a lossy, delayed
-network (``[comms] loss_probability = 0.2, latency_s = 0.3``), on both backends (README
-"Wind, turbulence and an imperfect network").
+network (``[comms] loss_probability = 0.2, latency_s = 0.3``), on both backends
+(docs/results.md "Wind, turbulence and an imperfect network").
 
     python scripts/air_and_network.py [--fdm analytic jsbsim] [--out docs/results/air_and_network.json]
 

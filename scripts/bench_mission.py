@@ -3,7 +3,7 @@
 Run from the repository root (on a quiet machine: the load average is printed with the
 figures)::
 
-    python -m scripts.bench_mission [--repeat 3] [--duration S] [--no-jsbsim] [--no-profile]
+    python -m scripts.bench_mission [--repeat 3] [--duration S] [--no-jsbsim] [--no-profile] [--no-law]
 
 In one process:
 
@@ -20,7 +20,12 @@ In one process:
    JSBSim a guidance interval is ``JSBSimFleet.fly_interval``: JSBSim's ``run()`` with the
    batched reads and writes (``_advance``) and one inner-loop call per control step
    (``measured_control_step``) are rows; the interval's own Python falls in the rest.
-   The profiler's own overhead inflates the Python-heavy layers.
+   The profiler's own overhead inflates the Python-heavy layers;
+4. a plain-Python user law (``[guidance] law``, docs/laws.md: :data:`LAW`, the example
+   leader-follower law) on the analytic paper mission: the wall time of ``LawFleet.step`` (the
+   own states and inboxes built, the law called, its commands checked) and of the law's own
+   ``step`` calls, per guidance step per aircraft, and the mission's real-time factor beside
+   the built-in laws'.
 
 The missions write no files (``Mission.run(None)``); their wall time is the summary's
 (from start-up to the end of the loop), as in ``python -m assembly.run --no-plots``. The
@@ -59,6 +64,7 @@ LAYERS: dict[str, tuple[tuple[str, str], ...]] = {
                   ("mission.py", "_accumulate_eso_error")),
 }
 TOTAL = ("mission.py", "run")
+LAW = "examples.leader_follower:LeaderFollower"  # a plain-Python law (docs/laws.md)
 
 
 def _mission(sc, fdm: str, duration_s: float) -> Mission:
@@ -104,6 +110,42 @@ def profile(sc, fdm: str, duration_s: float) -> tuple[dict, float]:
     return total, s["wall_time_s"]
 
 
+def law_cost(sc, duration_s: float, law: str = LAW) -> dict:
+    """One analytic mission under a user law, timed: the CPU time (this thread's) per guidance step
+    per aircraft in ``LawFleet.step`` (``fleet_us``) and in the laws' own ``step`` (``law_us``), us,
+    and the summary. CPU time, not wall time: on a shared machine it varies less."""
+    from assembly.scenario import apply_overrides, scenario_from_document
+
+    sc = scenario_from_document(apply_overrides(sc.document, {"guidance.law": law}), sc.path)
+    m = _mission(sc, "analytic", duration_s)
+    spent = {"fleet": 0.0, "law": 0.0, "calls": 0}
+    fleet_step = m.laws.step
+
+    def timed_fleet(*args):
+        t0 = time.thread_time()
+        try:
+            return fleet_step(*args)
+        finally:
+            spent["fleet"] += time.thread_time() - t0
+            spent["calls"] += 1
+
+    def timed(step):
+        def call(*args):
+            t0 = time.thread_time()
+            try:
+                return step(*args)
+            finally:
+                spent["law"] += time.thread_time() - t0
+        return call
+
+    m.laws.step = timed_fleet
+    for one in m.laws.laws:
+        one.step = timed(one.step)
+    s = m.run(None)
+    per = 1e6 / max(spent["calls"] * m.n, 1)
+    return {"fleet_us": spent["fleet"] * per, "law_us": spent["law"] * per, "summary": s}
+
+
 def print_profile(title: str, total: dict, wall: float) -> None:
     spent = sum(total.values())
     print(f"\n{title}: cProfile (cumulative time of each layer's entry points), {spent:.2f} s in "
@@ -118,6 +160,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="simulated s (default: the scenario's)")
     ap.add_argument("--no-jsbsim", action="store_true")
     ap.add_argument("--no-profile", action="store_true")
+    ap.add_argument("--no-law", action="store_true", help="skip the user-law measurement")
     args = ap.parse_args(argv)
     sc = load_scenario("paper")
     dur = sc.duration_s if args.duration is None else args.duration
@@ -144,6 +187,13 @@ def main(argv=None) -> int:
               f"{statistics.median(walls):.2f} s; bare run() {b_wall:.2f} s ({dur / b_wall:.0f}x); "
               f"mission / bare = {w / b_wall:.2f} (target <= 1.5); CPU time: mission {cpu:.2f} s, "
               f"bare {b_cpu:.2f} s, ratio {cpu / b_cpu:.2f}")
+
+    if not args.no_law:
+        law_cost(sc, min(dur, 10.0))  # warm-up: the law's module, the kernels
+        c = law_cost(sc, dur)
+        print(f"user law {LAW}: {c['fleet_us']:.0f} us of CPU per guidance step per aircraft in "
+              f"LawFleet.step, of which {c['law_us']:.0f} us in the law's own step; the analytic mission "
+              f"{c['summary']['realtime_factor']:.0f}x real time (built-in laws: {max(rtf):.0f}x)")
 
     if not args.no_profile:
         print_profile("analytic mission", *profile(sc, "analytic", dur))

@@ -1,8 +1,8 @@
-"""Cross-validation of the analytic A4 against the JSBSim A4 (README "Cross-validation").
+"""Cross-validation of the analytic A4 against the JSBSim A4 (docs/results.md "Cross-validation").
 
 Trims and linearises both backends at 130, 150, 170 m/s, 3000 m, aero scale 1.0 and 1.5
 (:func:`aircraft.trim.compare_backends`), writes ``data/cross_validation.csv`` (atomically)
-and prints a Markdown table for the README. Targets: α within 0.3°, elevator within
+and prints a Markdown table for docs/results.md. Targets: α within 0.3°, elevator within
 0.005 rad, throttle within 0.03, every mode's ωn within 15 %.
 
 Usage: ``python scripts/cross_validate.py [--csv PATH]``; exit status 1 if a target is missed.

@@ -1,14 +1,14 @@
-"""The README's "Losing an aircraft" table from a loss campaign's runs.csv.
+"""The "Losing an aircraft" table of docs/results.md from a loss campaign's runs.csv.
 
     python -m assembly.campaign data/campaigns/loss.toml --out runs/loss --workers 2
     python scripts/loss_results.py runs/loss/runs.csv
 
 Rows group the runs by the fleet phase the paper run is in at the time of the loss (its phase
-starts, README "Results": accompanying 136 s, tight 164 s, complete ~325 s; before 136 s the
-fleet is in point assembly, some aircraft holding from ~120 s). Columns: runs, completed (with
-the exact 95 % Clopper-Pearson interval over all runs), the time to re-form (from the loss to
-the survivors' completion), the detection latency and the minimum separation between aircraft
-still in the simulation, over the whole run and after the loss.
+starts, docs/results.md "The paper scenario": accompanying 136 s, tight 164 s, complete ~325 s;
+before 136 s the fleet is in point assembly, some aircraft holding from ~120 s). Columns: runs,
+completed (with the exact 95 % Clopper-Pearson interval over all runs), the time to re-form
+(from the loss to the survivors' completion), the detection latency and the minimum separation
+between aircraft still in the simulation, over the whole run and after the loss.
 """
 from __future__ import annotations
 

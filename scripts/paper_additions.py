@@ -1,5 +1,5 @@
 """The paper scenario under ``[avoidance] method = "paper"`` with and without each of the project's
-additions to the potential field (README "Safe assembly"), on both backends.
+additions to the potential field (docs/results.md "Safe assembly"), on both backends.
 
     python scripts/paper_additions.py [--fdm analytic jsbsim] [--out docs/results/paper_additions.json]
 

@@ -1,11 +1,11 @@
-"""Regenerate the results shown in the README (figures and summary tables).
+"""Regenerate the results shown in docs/results.md (figures and summary tables).
 
     python scripts/readme_results.py [--out docs/results]
 
 Runs the paper scenario on JSBSim and on the analytic model, and the static-topology
 ablation on both, each into a temporary folder; copies the JSBSim run's figures and every
-run's summary.json into ``--out``, and prints the README's Markdown table. Also flies the
-inner-loop check on JSBSim and keeps its Figures 1 and 2.
+run's summary.json into ``--out``, and prints the Markdown table of docs/results.md's "The paper
+scenario". Also flies the inner-loop check on JSBSim and keeps its Figures 1 and 2.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Cross-validation of the analytic A4 against the JSBSim A4 (README "Cross-validation"), live.
+"""Cross-validation of the analytic A4 against the JSBSim A4 (docs/results.md "Cross-validation"), live.
 
 Targets (not loosened): α within 0.3°, elevator within 0.005 rad, throttle within 0.03,
 every mode's ωn within 15 %, at 130/150/170 m/s, 3000 m, aero scale 1.0 and 1.5.

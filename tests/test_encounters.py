@@ -8,8 +8,8 @@ What each check verifies:
 * ``paper``: each encounter's minimum separation is the one recorded in
   ``tests/reference/encounters.json`` (within 2 m), and where it is below z_min the record
   says the paper's method collides there;
-* ``layered``: every pair at every step stays >= 2 z_min (the target of README "Safe
-  assembly"); with the strategic layer off, the tactical layer alone keeps every pair >= z_min
+* ``layered``: every pair at every step stays >= 2 z_min (the target of docs/results.md
+  "Safe assembly"); with the strategic layer off, the tactical layer alone keeps every pair >= z_min
   and resolves each conflict once per aircraft (no oscillation), within the inner loop's bank
   limit and the aircraft's speed envelope, and returns to the path's altitude;
 * a slow test flies the 90 degree crossing on JSBSim.

@@ -6,9 +6,10 @@
   the loaded scenario;
 * ``paper.toml`` with every strict setting applied IS ``paper_strict.toml`` (names aside), so
   every difference between the two files is a ledger row;
-* ``docs/ledger.md``, ``docs/ledger_jsbsim.md`` and the README's block between the ledger
-  markers are the script's renderings of the committed ``docs/ledger/*.json``, which hold a run
-  for every row on both backends, and the facts the texts quote are what the code gives now.
+* ``docs/ledger.md``, ``docs/ledger_jsbsim.md`` and the block between the ledger markers of
+  ``docs/interpretation.md`` (its "Fidelity ledger") are the script's renderings of the committed
+  ``docs/ledger/*.json``, which hold a run for every row on both backends, and the facts the
+  texts quote are what the code gives now.
 """
 
 from __future__ import annotations
@@ -126,8 +127,8 @@ def test_metrics_of_a_run(ledger):
     assert ledger.effect(m, other) == "RMS 1.5 m → 2.5 m"
 
 
-def test_the_claims_of_the_scenario_files_and_the_readme_hold_in_the_data(ledger):
-    """What ``paper.toml``, ``paper_strict.toml`` and the README say the ledger measured."""
+def test_the_claims_of_the_scenario_files_and_the_docs_hold_in_the_data(ledger):
+    """What ``paper.toml``, ``paper_strict.toml`` and ``docs/interpretation.md`` say the ledger measured."""
     from assembly.scenario import GuidanceParams
     from simbase.schema import describe
 

@@ -29,7 +29,7 @@ from assembly.mission import Mission, MissionOptions
 from assembly.scenario import load_scenario
 
 LOSS_TIMES_S = (40.0, 100.0, 130.0, 200.0, 350.0)  # point assembly (before and after the 2-3 encounter),
-#   holding, tight (compressing), complete: the phases of the paper run (README "Results")
+#   holding, tight (compressing), complete: the phases of the paper run (docs/results.md)
 BIG_DURATION_S = 600.0  # room to re-form after a loss at 350 s
 
 

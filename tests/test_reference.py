@@ -1,11 +1,11 @@
 """Golden reference results: the paper mission on both backends against stored data.
 
 ``tests/reference/paper_<fdm>.csv`` holds every aircraft's state at 1 Hz (and the throttle);
-``tests/reference/paper_<fdm>.json`` the summary figures the README reports. A change that
+``tests/reference/paper_<fdm>.json`` the summary figures docs/results.md reports. A change that
 moves any signal by more than its tolerance below fails here: behaviour never changes
 silently. A change may rewrite the references (``python -m pytest --update-reference``,
 then commit the files) only when it changes what is simulated on purpose (a law, a default,
-a model, a rate); the commit says so and the README's results are re-measured with it.
+a model, a rate); the commit says so and the results of docs/results.md are re-measured with it.
 
 Tolerances, per signal: chosen well above the differences between the numpy and numba
 paths of the same model (< 0.1 m, < 1e-3 rad over 340 s, tests/test_guidance_equivalence.py)

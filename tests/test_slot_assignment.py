@@ -60,3 +60,15 @@ def test_the_harsh_draw_that_deadlocks_completes_with_slots_by_position(slots, c
     if not completes:
         assert "slot errors U1" in s["reason"]
         assert "the formation laws and the field hold each other" in s["reason"]
+
+
+@pytest.mark.parametrize("tight_range_m, completes", [(None, False), (600.0, True)])
+def test_the_field_deadlock_draw_completes_when_the_tight_field_has_a_shorter_range(tight_range_m, completes):
+    """tests/cases/field_deadlock.toml: the neighbours' field, about z_max apart in the tight
+    formation, holds U3 and U1 a few hundred metres off their slots; within 600 m only, it does not."""
+    s = run_mission(CASES / "field_deadlock.toml", fdm="analytic",
+                    overrides=None if tight_range_m is None else {"apf.tight_range_m": tight_range_m}).summary
+    assert (s["status"] == "completed") is completes, s["reason"]
+    assert s["collisions"] == [] and s["min_separation_m"] > s["safety"]["collision_radius_m"]
+    if not completes:
+        assert "the formation laws and the field hold each other" in s["reason"]

@@ -9,6 +9,7 @@ lost aircraft's arrival as any other, and ``scenario check`` said "valid" withou
 from __future__ import annotations
 
 import io
+import json
 import re
 import subprocess
 import sys
@@ -103,3 +104,18 @@ def test_scenario_check_lists_what_the_scenario_switches_on(tmp_path):
     out = subprocess.run([sys.executable, "-m", "assembly.scenario", "check", str(f)], cwd=REPO,
                          capture_output=True, text=True, check=True).stdout
     assert ": valid: 5 aircraft" in out and "  fault: U2 radio at 80 s" in out
+
+
+def test_turbulence_on_the_paper_scenario_completes_and_says_what_it_changed(tmp_path, capsys):
+    """``--turbulence moderate`` on paper.toml used to end "failed" in ACCOMPANYING (the paper's
+    instantaneous 1 m/s settle test cannot hold in turbulence). It now brings the turbulence
+    scenario's phase tests and duration, says so, and completes."""
+    from assembly.run import TURBULENCE_MIN_DURATION_S, main
+
+    code = main(["--fdm", "analytic", "--turbulence", "moderate", "--no-plots", "--out", str(tmp_path / "r"),
+                 "--quiet"])
+    err = capsys.readouterr().err
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert code == 0 and s["status"] == "completed", s["reason"]
+    assert "speed_average_s = 20" in err and f"lasts {TURBULENCE_MIN_DURATION_S:g} s" in err
+    assert s["sim_time_s"] == TURBULENCE_MIN_DURATION_S and s["wind"]["severity"] == "moderate"

@@ -106,7 +106,7 @@ _GE_CHAIN = {
 
 
 def _fault(aircraft: int, t_s: float, kind: str) -> dict:
-    """One ``[[faults]]`` entry as dotted overrides (README "Losing an aircraft")."""
+    """One ``[[faults]]`` entry as dotted overrides (docs/interpretation.md "Losing an aircraft")."""
     return {"faults[0].aircraft": aircraft, "faults[0].t_s": t_s, "faults[0].kind": kind}
 
 
@@ -579,6 +579,11 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("guidance", "track_correction_limit_deg"): Check(20.0, "guidance"),
     ("guidance", "heading_deviation_limit_deg"): Check(15.0, "guidance"),
     ("guidance", "pitch_deviation_limit_deg"): Check(4.0, "guidance"),
+    # a user law (docs/laws.md) flies its own commands; its parameters reach its constructor (the
+    # example's flight-path bound acts from the assembly start: U2 climbs to its transit layer)
+    ("guidance", "law"): Check("examples.leader_follower:LeaderFollower"),
+    ("guidance", "params"): Check({"max_flight_path_deg": 3.0},
+                                  also={"guidance.law": "examples.leader_follower:LeaderFollower"}),
     ("avoidance", "method"): Check("layered", outputs=("cmd", "events")),
     ("avoidance", "starboard_turn"): Check(False, "guidance"),
     ("avoidance", "starboard_turn_gain"): Check(1.0, "guidance"),
@@ -733,6 +738,8 @@ OWN_TESTS = {
     ("disturbance", "w1_moment_gain_per_s"): "test_w1_moment_gain_acts_where_w1_cannot_enter_the_kinematics",
     ("frame", "origin_lat_deg"): "test_the_frame_origin_reaches_the_fdm_and_the_acmi_file",
     # acts at the tight start, minutes into a run: tests/test_slot_assignment.py
+    ("apf", "tight_range_m"):
+        "test_slot_assignment.test_the_field_deadlock_draw_completes_when_the_tight_field_has_a_shorter_range",
     ("formation", "tight_slots"):
         "test_slot_assignment.test_the_harsh_draw_that_deadlocks_completes_with_slots_by_position",
     # acts only after the fleet completes (minutes into a run): tests/test_safety_cases.py

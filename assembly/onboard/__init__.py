@@ -17,6 +17,15 @@ coordination
     The coordination table each aircraft keeps and sends (arrivals, phases, remaining path,
     compression start, position and velocity of every aircraft it has heard of, directly or by
     relay), and the newest-report merge of what it receives.
+law
+    The interface of a user's guidance law for one aircraft (``[guidance] law``, docs/laws.md):
+    :class:`Law` (the protocol), :class:`OwnState`, :class:`Inbox` and :class:`Report` (what it
+    reads), :class:`Commands` (what it returns), :class:`LawContext`, :class:`LawError`;
+    re-exported here.
+law_fleet
+    One such law per aircraft, called once per guidance step on its own state and inbox.
+external_law
+    A law that flies the commands set from outside (the environment's actions, ``assembly.env``).
 
 The phase machine (:mod:`assembly.phases`) and the guidance laws (:mod:`assembly.guidance`,
 :mod:`assembly.guidance_kernel`, :mod:`assembly.consensus`) are onboard code too: they take
@@ -24,4 +33,8 @@ the own states, the beliefs and the coordination table, and the world (:mod:`ass
 :mod:`assembly.comms`) carries the messages between them.
 """
 
-__all__: list[str] = []  # the modules are imported by name: assembly.onboard.coordination, ...
+from assembly.onboard.law import Commands, Inbox, Law, LawContext, LawError, OwnState, Report
+
+# the law interface (assembly.onboard.law); the other modules are imported by name:
+# assembly.onboard.coordination, ...
+__all__ = ["Law", "LawContext", "OwnState", "Report", "Inbox", "Commands", "LawError"]

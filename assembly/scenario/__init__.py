@@ -14,7 +14,7 @@ here or in the module that uses it (:data:`SECTIONS` lists them all). Loading is
   the value and what was expected.
 
 A section left out of a file gets its declared defaults, which are the project's
-documented choices (README "Scenario keys", generated from these declarations by
+documented choices (docs/scenario_keys.md, generated from these declarations by
 :func:`scenario_key_table`).
 
 Keys ending in ``_deg`` are converted to the field ``<name>_rad`` on loading: files are
@@ -22,6 +22,7 @@ written for people, everything inside is SI and radians.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import re
@@ -39,6 +40,8 @@ from assembly.comms import CommsParams
 from assembly.faults import FaultEntry, LossParams, check_loss_params, parse_faults
 from assembly.graphs import g1_edges as generated_g1_edges
 from assembly.graphs import strong_components
+from assembly.law_loader import LawSpecError, load_law_class, parse_law_spec
+from assembly.onboard.law import PAPER_LAW
 from assembly.path_following import PathFollowerGains
 from assembly.sensors import NavigationParams
 from assembly.separation import SafetyParams
@@ -51,9 +54,11 @@ from simbase.schema import (
     FieldError,
     Section,
     describe,
+    file_key,
     format_value,
     load_section,
     param,
+    section_fields,
 )
 from simbase.units import DEG_TO_RAD
 
@@ -383,9 +388,26 @@ class Gains(Section):
     K_phi: float = param(0.5, "bank consensus gain (Table 2)", unit="1", lo=0.0, source="paper")
 
 
+def _law_spec(value) -> str:
+    """``[guidance] law``: its syntax (the class it names is checked by :meth:`_Checks.guidance_law`)."""
+    try:
+        parse_law_spec(value)
+    except LawSpecError as exc:
+        raise FieldError("", value, str(exc)) from None
+    return value
+
+
+def _law_params(value) -> dict:
+    """``[guidance.params]``: a table with string keys (any TOML values), copied."""
+    if not isinstance(value, Mapping):
+        raise FieldError("", value, "a table of parameters, [guidance.params] name = value")
+    return copy.deepcopy(dict(value))
+
+
 @dataclass(frozen=True)
 class GuidanceParams(Section):
-    """``[guidance]``: how the phase laws are turned into commands (choices and their paper positions)."""
+    """``[guidance]``: how the phase laws are turned into commands (choices and their paper positions),
+    or a user's law in their place (``law``, ``[guidance.params]``: docs/laws.md)."""
 
     arrival_speed: str = param(
         "coordinated", "point-assembly speed: coordinated (time-coordinated arrival, "
@@ -416,6 +438,20 @@ class GuidanceParams(Section):
                                                file_unit="deg", lo=0.0, hi=180.0 * DEG, lo_open=True)
     pitch_deviation_limit_rad: float = param(8.0 * DEG, "|theta_ig - theta_i0 - theta_l| is clipped here",
                                              unit="rad", file_unit="deg", lo=0.0, hi=45.0 * DEG, lo_open=True)
+    law: str = param(
+        PAPER_LAW, "the guidance law of every aircraft: paper (the project's built-in laws above, "
+        "docs/model.md 9) or a user's class, \"package.module:Class\" or \"path/to/file.py:Class\" (relative "
+        "to the current directory or the repository), called once per guidance step on each aircraft's own "
+        "state and inbox (docs/laws.md)", kind="custom", parse=_law_spec,
+        type_text='"paper" \\| "module:Class"')
+    params: dict = param(
+        {}, "[guidance.params]: the user law's parameters, a table of TOML values passed to its "
+        "constructor (none with law = \"paper\")", kind="custom", parse=_law_params, type_text="table")
+
+    def check(self):
+        if self.law == PAPER_LAW and self.params:
+            raise FieldError("params", self.params, 'no parameters with law = "paper" (the built-in laws '
+                             "read [gains] and the keys above)")
 
 
 @dataclass(frozen=True)
@@ -695,8 +731,6 @@ def apply_overrides(document: Mapping, overrides: Mapping[str, Any], where: str 
     ScenarioError
         An unknown section, a malformed key, or an index outside the list.
     """
-    import copy
-
     doc = copy.deepcopy(dict(document))
     for key, value in overrides.items():
         fm = FAULT_KEY_PATTERN.fullmatch(key)
@@ -730,6 +764,8 @@ def apply_overrides(document: Mapping, overrides: Mapping[str, Any], where: str 
         if not indices and not sub:
             table[name] = value
             continue
+        if name not in table and sub and not indices and _is_table_key(section, name):
+            table[name] = {}  # a key whose default is a table: set entry by entry ([guidance.params])
         if name not in table:
             raise ScenarioError(f"{where}: {key!r}: [{section}] {name} is not in the scenario, so it has no "
                                 f"{'entries' if indices else 'keys'} to set")
@@ -748,6 +784,14 @@ def apply_overrides(document: Mapping, overrides: Mapping[str, Any], where: str 
             else:
                 target = target[i]
     return doc
+
+
+def _is_table_key(section: str, name: str) -> bool:
+    """``[section] name`` is declared with a table as its default (``[guidance] params``)."""
+    for f in section_fields(SECTIONS[section]):
+        if name in (f.name, file_key(f)) and f.default_factory is not dataclasses.MISSING:
+            return isinstance(f.default_factory(), dict)
+    return False
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -812,6 +856,7 @@ def scenario_from_document(doc: Mapping, path: Path) -> Scenario:
     g1 = ctx.g1_edges()
     ctx.fleet()
     faults = ctx.faults(doc.get(FAULTS_KEY)) if FAULTS_KEY in doc else ()
+    ctx.guidance_law(faults)
     sc = Scenario(path=path, document=dict(doc), g1_edges=g1, faults=faults,
                   **{("run" if k == "scenario" else k): v for k, v in sec.items()})
     return sc
@@ -956,6 +1001,21 @@ class _Checks:
         if steps > 2**53:
             raise self.err("scenario", "duration_s", run.duration_s, "a duration the tick counter can count")
 
+    def guidance_law(self, faults) -> None:
+        """``[guidance] law``: the class it names imports and implements the law interface
+        (:func:`assembly.law_loader.load_law_class`); a user law flies no loss response."""
+        law = self.sec["guidance"].law
+        if law == PAPER_LAW:
+            return
+        try:
+            load_law_class(law)
+        except LawSpecError as exc:
+            raise self.err("guidance", "law", law, str(exc)) from None
+        if faults:
+            raise self.err("guidance", "law", law, '"paper" in a scenario with [[faults]] (a user law flies '
+                           "no loss response: its detection, re-allocation and re-forming are the built-in "
+                           "laws)")
+
     def faults(self, value) -> tuple:
         """``[[faults]]`` (:func:`assembly.faults.parse_faults`) and ``[loss]`` against the rates and
         the message layer (:func:`assembly.faults.check_loss_params`)."""
@@ -974,7 +1034,7 @@ HEADING_TRACK_TOLERANCE_RAD = 0.5 * DEG  # formation heading vs the track A -> B
 
 # ---------------------------------------------------------------------------- documentation
 def scenario_key_table() -> str:
-    """The README's table of scenario keys, generated from the declarations (Markdown)."""
+    """The table of scenario keys (docs/scenario_keys.md), generated from the declarations (Markdown)."""
     rows = ["| section | key | type | unit | range | default | meaning |",
             "|---|---|---|---|---|---|---|"]
     for name, cls in SECTIONS.items():

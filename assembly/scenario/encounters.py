@@ -1,4 +1,4 @@
-"""Crafted encounters: scenarios whose planned paths meet in space and time (README "Safe
+"""Crafted encounters: scenarios whose planned paths meet in space and time (docs/results.md "Safe
 assembly").
 
 Each encounter is built backwards from its assembly points so that the planned Dubins paths
