@@ -94,6 +94,25 @@ def closest_approach(X: np.ndarray, Xh: np.ndarray):
     return t, d_h, d_z
 
 
+def _horizontal_miss(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(K,) horizontal distance at the closest approach (t >= 0) of relative motions r + v t, (K, 2)."""
+    vv = np.einsum("ij,ij->i", v, v)
+    t = np.maximum(np.where(vv > 1e-9, -np.einsum("ij,ij->i", r, v) / np.where(vv > 1e-9, vv, 1.0), 0.0), 0.0)
+    return np.linalg.norm(r + v * t[:, None], axis=1)
+
+
+def _turn_widens_miss(X: np.ndarray, Xh: np.ndarray, i: int, live: list, turn_rad: float) -> bool:
+    """Whether aircraft i's velocity turned ``turn_rad`` to starboard makes the smallest predicted
+    horizontal miss against the aircraft ``live`` (its beliefs, straight lines) larger."""
+    vi = velocity(X[i])[:2]
+    c, s = math.cos(turn_rad), math.sin(turn_rad)  # starboard: heading + turn (x north, y east)
+    turned = np.array([c * vi[0] - s * vi[1], s * vi[0] + c * vi[1]])
+    pos = [int(S.x), int(S.y)]
+    r = Xh[i, live][:, pos] - X[i, pos]
+    vj = velocity(Xh[i, live])[:, :2]
+    return float(_horizontal_miss(r, vj - turned).min()) > float(_horizontal_miss(r, vj - vi).min())
+
+
 class Resolution(NamedTuple):
     """The tactical layer's changes to the commands of one guidance step, each (N,)."""
 
@@ -231,7 +250,10 @@ class TacticalAvoidance:
                 margin = (abs(order.index(i) - 0.5 * (len(order) - 1))
                           * max(p.resolution_spread_m - p.vertical_separation_m, 0.0))
                 need = max(abs(short) - margin, 0.0) / vz + p.response_time_s
-                self.turning[i] = bool(min(t_cpa[i, j] for j in live) < need)
+                late = bool(min(t_cpa[i, j] for j in live) < need)
+                # a turn only where it widens the predicted horizontal miss (a crossing pair both
+                # turning starboard can close it: tests/test_avoidance.py)
+                self.turning[i] = late and _turn_widens_miss(X, Xh, int(i), live, p.resolution_turn_rad)
             else:  # diverging or horizontally clear: hold the altitude, end after clear_hold_s
                 if np.isnan(self.clear_since[i]):
                     self.clear_since[i] = t

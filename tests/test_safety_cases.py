@@ -68,3 +68,12 @@ def test_a_run_can_end_a_set_time_after_the_fleet_completes():
         assert s[key] == f[key]
     n = len(short.trajectory)
     assert short.trajectory.equals(full.trajectory.iloc[:n])
+
+
+def test_a_lateral_resolution_that_would_close_the_miss_is_not_flown():
+    """tests/cases/starboard_closes.toml: a crossing pair 3.2 s from a 172 m miss at the start; both
+    turning starboard closed it to 141 m. The turn is flown only where it widens the predicted
+    miss, and the pair stays apart."""
+    s = run_mission(CASES / "starboard_closes.toml", fdm="analytic", duration_s=20.0).summary
+    assert s["collisions"] == [] and s["min_separation_m"] > s["safety"]["collision_radius_m"]
+    assert s["pair_min_separation_m"]["1-3"] == s["min_separation_m"]

@@ -17,6 +17,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from matplotlib.colors import to_rgba
 
 from assembly.figures import _color
@@ -119,3 +120,13 @@ def test_turbulence_on_the_paper_scenario_completes_and_says_what_it_changed(tmp
     assert code == 0 and s["status"] == "completed", s["reason"]
     assert "speed_average_s = 20" in err and f"lasts {TURBULENCE_MIN_DURATION_S:g} s" in err
     assert s["sim_time_s"] == TURBULENCE_MIN_DURATION_S and s["wind"]["severity"] == "moderate"
+
+
+@pytest.mark.slow
+def test_turbulence_on_the_paper_scenario_completes_on_jsbsim(tmp_path):
+    from assembly.run import main
+
+    code = main(["--fdm", "jsbsim", "--turbulence", "moderate", "--no-plots", "--quiet",
+                 "--out", str(tmp_path / "r")])
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert code == 0 and s["status"] == "completed", s["reason"]
