@@ -41,7 +41,8 @@ DT = 0.1
 ONBOARD = ("assembly/onboard/__init__.py", "assembly/onboard/navigation.py",
            "assembly/onboard/coordination.py", "assembly/phases.py", "assembly/guidance.py",
            "assembly/guidance_kernel.py", "assembly/consensus.py", "assembly/path_following.py",
-           "assembly/avoidance.py", "assembly/onboard/law.py", "assembly/onboard/law_fleet.py")
+           "assembly/avoidance.py", "assembly/onboard/law.py", "assembly/onboard/law_fleet.py",
+           "assembly/onboard/external_law.py", "assembly/slot_assignment.py")
 WORLD_MODULES = {"assembly.comms", "assembly.relay", "assembly.mission", "assembly.loss",
                  "assembly.ground_station", "assembly.heartbeat", "assembly.faults",
                  "assembly.kinematic_fleet", "assembly.recorder", "assembly.topology_field", "jsbsim"}
