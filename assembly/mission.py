@@ -553,6 +553,7 @@ class Mission:
         if after_fault:  # after a fault: survivors, obstacles (assembly.loss)
             cmd, A, in_g1, step_events = self.loss.step(t, X, Xh, heard, self.theta_trim)
             events += step_events
+            F = None  # the loss response forms its own field (not handed to a user law)
         else:
             if self._field_params is not None:  # the field from what the aircraft are told: one call
                 tf = topology_and_field(X, Xh, self._g1_mask, self._heard_all if heard is None else heard,
@@ -572,7 +573,8 @@ class Mission:
             events += self._topology_events(t, topo, F, link_state)
             cmd, in_g1 = out.cmd, self._g1_mask
         # a user law: what every aircraft's law is handed, its own state and inbox (docs/laws.md)
-        views = None if self.laws is None else self.laws.observe(t, X, self.guidance, self.theta_trim)
+        views = (None if self.laws is None else
+                 self.laws.observe(t, X, self.guidance, self.theta_trim, A=A, F=F, Xh=Xh, heard=heard))
         return GuidanceStep(t, False, X_true, X, events, cmd, A, in_g1, after_fault, views)
 
     def finish_step(self, step: GuidanceStep) -> None:

@@ -22,10 +22,10 @@ In one process:
    (``measured_control_step``) are rows; the interval's own Python falls in the rest.
    The profiler's own overhead inflates the Python-heavy layers;
 4. a plain-Python user law (``[guidance] law``, docs/laws.md: :data:`LAW`, the example
-   leader-follower law) on the analytic paper mission: the wall time of ``LawFleet.step`` (the
+   leader-follower law) on the analytic paper mission: the wall time of ``LawFleet.observe`` + ``decide`` (the
    own states and inboxes built, the law called, its commands checked) and of the law's own
    ``step`` calls, per guidance step per aircraft, and the mission's real-time factor beside
-   the built-in laws'.
+   the built-in laws'; then the same for the paper's method written as a law (:data:`PAPER_LAW`).
 
 The missions write no files (``Mission.run(None)``); their wall time is the summary's
 (from start-up to the end of the loop), as in ``python -m assembly.run --no-plots``. The
@@ -65,6 +65,7 @@ LAYERS: dict[str, tuple[tuple[str, str], ...]] = {
 }
 TOTAL = ("mission.py", "run")
 LAW = "examples.leader_follower:LeaderFollower"  # a plain-Python law (docs/laws.md)
+PAPER_LAW = "assembly.onboard.paper_law:PaperLaw"  # the paper's method as a law (docs/laws.md §9)
 
 
 def _mission(sc, fdm: str, duration_s: float) -> Mission:
@@ -112,22 +113,23 @@ def profile(sc, fdm: str, duration_s: float) -> tuple[dict, float]:
 
 def law_cost(sc, duration_s: float, law: str = LAW) -> dict:
     """One analytic mission under a user law, timed: the CPU time (this thread's) per guidance step
-    per aircraft in ``LawFleet.step`` (``fleet_us``) and in the laws' own ``step`` (``law_us``), us,
-    and the summary. CPU time, not wall time: on a shared machine it varies less."""
+    per aircraft in ``LawFleet.observe`` + ``decide`` (``fleet_us``) and in the laws' own ``step``
+    (``law_us``), us, and the summary. CPU time, not wall time: on a shared machine it varies less."""
     from assembly.scenario import apply_overrides, scenario_from_document
 
     sc = scenario_from_document(apply_overrides(sc.document, {"guidance.law": law}), sc.path)
     m = _mission(sc, "analytic", duration_s)
     spent = {"fleet": 0.0, "law": 0.0, "calls": 0}
-    fleet_step = m.laws.step
 
-    def timed_fleet(*args):
-        t0 = time.thread_time()
-        try:
-            return fleet_step(*args)
-        finally:
-            spent["fleet"] += time.thread_time() - t0
-            spent["calls"] += 1
+    def timed_fleet(part, count):  # the mission calls LawFleet.observe, then LawFleet.decide
+        def call(*args, **kwargs):
+            t0 = time.thread_time()
+            try:
+                return part(*args, **kwargs)
+            finally:
+                spent["fleet"] += time.thread_time() - t0
+                spent["calls"] += count
+        return call
 
     def timed(step):
         def call(*args):
@@ -138,7 +140,8 @@ def law_cost(sc, duration_s: float, law: str = LAW) -> dict:
                 spent["law"] += time.thread_time() - t0
         return call
 
-    m.laws.step = timed_fleet
+    m.laws.observe = timed_fleet(m.laws.observe, 1)
+    m.laws.decide = timed_fleet(m.laws.decide, 0)
     for one in m.laws.laws:
         one.step = timed(one.step)
     s = m.run(None)
@@ -189,11 +192,13 @@ def main(argv=None) -> int:
               f"bare {b_cpu:.2f} s, ratio {cpu / b_cpu:.2f}")
 
     if not args.no_law:
-        law_cost(sc, min(dur, 10.0))  # warm-up: the law's module, the kernels
-        c = law_cost(sc, dur)
-        print(f"user law {LAW}: {c['fleet_us']:.0f} us of CPU per guidance step per aircraft in "
-              f"LawFleet.step, of which {c['law_us']:.0f} us in the law's own step; the analytic mission "
-              f"{c['summary']['realtime_factor']:.0f}x real time (built-in laws: {max(rtf):.0f}x)")
+        for law in (LAW, PAPER_LAW):
+            law_cost(sc, min(dur, 10.0), law)  # warm-up: the law's module, the kernels
+            c = law_cost(sc, dur, law)
+            print(f"user law {law}: {c['fleet_us']:.0f} us of CPU per guidance step per aircraft in "
+                  f"LawFleet.observe + decide, of which {c['law_us']:.0f} us in the law's own step; the "
+                  f"analytic mission {c['summary']['realtime_factor']:.0f}x real time (built-in laws: "
+                  f"{max(rtf):.0f}x)")
 
     if not args.no_profile:
         print_profile("analytic mission", *profile(sc, "analytic", dur))

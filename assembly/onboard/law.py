@@ -130,6 +130,10 @@ class OwnState(NamedTuple):
     arrival_s : float, s, when it arrived at its point (NaN: not yet)
     tight_start_s : float, s, its compression start (NaN before TIGHT)
     theta_trim_rad : float, rad, its trimmed pitch at the start (the built-in laws' theta_i0)
+    field_mps : (3,) m/s, the potential field's repulsion on it [north, east, up] (Section 3.2),
+        formed onboard from the positions it was told by the aircraft it weighs
+        (:attr:`Inbox.weights`), as the built-in laws add it (docs/model.md §9); NaN after a
+        fault (the loss response's own field is not handed over)
     """
 
     index: int
@@ -155,6 +159,7 @@ class OwnState(NamedTuple):
     arrival_s: float
     tight_start_s: float
     theta_trim_rad: float
+    field_mps: np.ndarray
 
 
 class Report(NamedTuple):
@@ -213,12 +218,25 @@ class Inbox(NamedTuple):
     entries : (N, COORD.size) its whole coordination table (``assembly.onboard.coordination``,
         row k: what it knows of aircraft k, its own row included), a copy
     ages_s : (N,) s, the age of every entry (``coordination.entry_ages``)
+    states : (N, 12) the newest state packet it holds of every aircraft in ``aircraft.S`` order
+        (its own row: its own state; over a perfect network every row is the sender's state
+        now; before the first packet of a link, its own state)
+    heard : (N,) bool, the links that carry information (True for itself; all True over a
+        perfect network)
+    weights : (N,) the weights a_ij of the variable topology it formed from what it was told
+        (Section 3.1, docs/model.md §6: 0 for the aircraft it does not use)
+    assignment : (N,) int, the ground station's assignment as it received it: the 0-based point
+        of every aircraft (all -1 before the message reached it)
     """
 
     t_s: float
     reports: dict
     entries: np.ndarray
     ages_s: np.ndarray
+    states: np.ndarray
+    heard: np.ndarray
+    weights: np.ndarray
+    assignment: np.ndarray
 
 
 class Commands(NamedTuple):

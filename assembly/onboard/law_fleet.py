@@ -186,7 +186,8 @@ class LawFleet:
         """
         return self.decide(t, self.observe(t, X, guidance, theta_trim_rad))
 
-    def observe(self, t: float, X: np.ndarray, guidance, theta_trim_rad: np.ndarray) -> list:
+    def observe(self, t: float, X: np.ndarray, guidance, theta_trim_rad: np.ndarray, A=None, F=None, Xh=None,
+                heard=None) -> list:
         """What every aircraft's law is handed at time ``t``: its own state and its inbox.
 
         Carries the payloads of the last step (once per guidance step: call it once, then
@@ -198,20 +199,39 @@ class LawFleet:
         X : (N, 12) own navigation states (row i: aircraft i's)
         guidance : assembly.guidance.FleetGuidance, after its step at ``t``
         theta_trim_rad : (N,) rad, the trimmed start pitches
+        A : (N, N), optional, the variable topology's weights, row i formed by aircraft i (None: 0)
+        F : (N, 3) m/s, optional, the potential field on each aircraft (None: NaN)
+        Xh : (N, N, 12), optional, the state packets each aircraft holds (None: a perfect network's,
+            every row the fleet's states ``X``)
+        heard : (N, N) bool, optional, the links that carry information (None: all)
 
         Returns
         -------
         list of N ``(OwnState, Inbox)``, aircraft order
         """
         t = float(t)
+        n = self.n
         pay = self._exchange_payloads(t)
         T = guidance.machine.table
         ages = co.entry_ages(T, t)
         pay_age = t - pay[:, :, 0]
         fleet = self._fleet_rows(X, guidance, theta_trim_rad)
-        return [(self._own(i, t, X, fleet),
-                 self._inbox(i, t, T[i].copy(), ages[i].copy(), pay[i].copy(), pay_age[i].tolist()))
-                for i in range(self.n)]
+        A = np.zeros((n, n)) if A is None else np.asarray(A, dtype=float)
+        F = np.full((n, 3), np.nan) if F is None else np.asarray(F, dtype=float)
+        heard = np.ones((n, n), dtype=bool) if heard is None else np.array(heard, dtype=bool)
+        np.fill_diagonal(heard, True)
+        a = guidance.assignment
+        got = guidance.machine.phase >= 1  # the assignment reached it (POINT_ASSEMBLY onwards)
+        none = np.full(n, -1, dtype=np.int64)
+        views = []
+        for i in range(n):
+            states = X.copy() if Xh is None else np.array(Xh[i], dtype=float)
+            states[i] = X[i]
+            assigned = none.copy() if a is None or not got[i] else np.array(a, dtype=np.int64)
+            views.append((self._own(i, t, X, fleet, F[i].copy()),
+                          self._inbox(i, t, T[i].copy(), ages[i].copy(), pay[i].copy(), pay_age[i].tolist(),
+                                      states, heard[i].copy(), A[i].copy(), assigned)))
+        return views
 
     def decide(self, t: float, views: list) -> np.ndarray:
         """Call every aircraft's law on its view of :meth:`observe`; the checked (N, 4) commands.
@@ -295,7 +315,7 @@ class LawFleet:
         return (X.tolist(), velocity(X), phase, slot, path, guidance.points_m, mach.arrival_time_s.tolist(),
                 mach.tight_start_own_s.tolist(), np.asarray(theta_trim, dtype=float).tolist())
 
-    def _own(self, i: int, t: float, X: np.ndarray, fleet: tuple) -> OwnState:
+    def _own(self, i: int, t: float, X: np.ndarray, fleet: tuple, field) -> OwnState:
         rows, V, phase, slot, path, points, arrival, tight, trim = fleet
         x = rows[i]
         state = X[i].copy()
@@ -308,9 +328,9 @@ class LawFleet:
         # positional, in the field order of OwnState (a hot path: see scripts/bench_mission.py)
         return OwnState(i, t, state[_IX:_IH + 1], V[i].copy(), x[_IV], x[_IPSI], x[_ITHETA] - x[_IALPHA],
                         x[_IPHI], x[_ITHETA], x[_IALPHA], x[_IBETA], state[_IP:_IR + 1], state, phase[i],
-                        slot[i], point, rem, bank, head, fpa, arrival[i], tight[i], trim[i])
+                        slot[i], point, rem, bank, head, fpa, arrival[i], tight[i], trim[i], field)
 
-    def _inbox(self, i, t, entries, ages, pay, pay_age) -> Inbox:
+    def _inbox(self, i, t, entries, ages, pay, pay_age, states, links, weights, assignment) -> Inbox:
         reports = {}
         rows, age = entries.tolist(), ages.tolist()
         for k in range(self.n):
@@ -325,4 +345,4 @@ class LawFleet:
             reports[k] = Report(k, e[_STAMP], age[k], row[_POS:_POS + 3], row[_VEL:_VEL + 3], e[_SPEED],
                                 int(e[_PHASE]) if heard else -1, e[_ARR], e[_REM], e[_TSTART], pay[k, 1:],
                                 pay_age[k])
-        return Inbox(t, reports, entries, ages)
+        return Inbox(t, reports, entries, ages, states, links, weights, assignment)
