@@ -586,14 +586,40 @@ class FleetGuidance:
         if self._V_prev is not None and math.isfinite(self.speed_rate_mps2):
             t0, V0 = self._V_prev
             step = self.speed_rate_mps2 * max(t - t0, 0.0)
-        if self._command_params is not None and self._all and self.tactical is None:
-            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step)
-        else:
-            cmd, T_star, res_events = self._commands_piecewise(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh,
-                                                               heard, known, V0, step)
-            events += res_events
+        cmd, T_star, res_events = self.commands(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, known,
+                                                V0, step)
+        events += res_events
         self._V_prev = (t, cmd[:, 0].copy())
         return GuidanceOutput(cmd, events, remaining if have else np.full(n, np.nan), T_star, V_h)
+
+    def commands(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, known, V0, step):
+        """Steps (3)-(5) of :meth:`step` after the phase machine: the commands from the phases.
+
+        The fused compiled call while every aircraft is a member and the tactical layer is off,
+        the pieces one by one otherwise. Row i is formed from row i of every input and from
+        aircraft i's rows of the guidance's own state (its coordination table, its compression
+        clock, its resolution): what ``assembly.onboard.paper_law`` relies on.
+
+        Parameters
+        ----------
+        t : float, s
+        ph : (N,) int64 phases
+        have : bool, paths allocated
+        n_arr : (N,) int64 arrivals each knows of
+        V_h : (N,) m/s reference speeds
+        fc : the path follower's output (``bank_rad``, ``heading_rad``, ``flight_path_rad`` read), or None
+        X, A, F, th0, Xh, heard, known : as in :meth:`step`
+        V0 : (N,) m/s previous speed commands or None (no slew)
+        step : float, m/s, the slew's bound
+
+        Returns
+        -------
+        (cmd (N, 4), T_star (N,) s, the tactical layer's events)
+        """
+        if self._command_params is not None and self._all and self.tactical is None:
+            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step)
+            return cmd, T_star, []
+        return self._commands_piecewise(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, known, V0, step)
 
     def _reference_speeds(self, n_members: int) -> np.ndarray:
         """(n_members + 1,) m/s: V_h by the number of arrivals known (Section 3.4), cached per fleet size."""

@@ -212,11 +212,12 @@ class Mission:
         # each aircraft's coordination table rides on its state messages (assembly.relay)
         self.relay = (None if self.network is None else
                       TableRelay(self.network, n, COORD.size))
-        # a user law (docs/laws.md) flies its own: the project's avoidance layers stay out of it
-        user_law = sc.guidance.law != PAPER_LAW
-        guidance_sc = sc.replace(avoidance=sc.avoidance.replace(method="paper")) if user_law else sc
+        # a user law (docs/laws.md) flies its own: the project's avoidance layers stay out of it,
+        # unless its class says it flies them (project_avoidance, docs/laws.md §2)
+        self.laws = self._user_laws(sc) if sc.guidance.law != PAPER_LAW else None
+        keep = self.laws is None or bool(getattr(self.laws.laws[0], "project_avoidance", False))
+        guidance_sc = sc if keep else sc.replace(avoidance=sc.avoidance.replace(method="paper"))
         self.guidance = FleetGuidance(guidance_sc, method=options.method, relay=self.relay)
-        self.laws = self._user_laws(sc) if user_law else None
         self.strategic_plan = None  # the layered method's strategic plan, once the paths are allocated
         self._transit_s = np.zeros(n)  # planned time of each aircraft in a transit layer, s
         self.rng = np.random.default_rng(options.seed)
@@ -267,6 +268,9 @@ class Mission:
             raise ScenarioError(f"{sc.path}: [guidance] law = {format_value(sc.guidance.law)}: "
                                 f"expected {exc}") from None
         except LawConstructionError as exc:
+            if not sc.guidance.params:  # no parameters to blame: the class refused the scenario
+                raise ScenarioError(f"{sc.path}: [guidance] law = {format_value(sc.guidance.law)}: expected "
+                                    f"a scenario the law accepts; {exc}") from None
             raise ScenarioError(f"{sc.path}: [guidance] params = {format_value(sc.guidance.params)}: "
                                 f"expected parameters {sc.guidance.law} accepts; {exc}") from None
 

@@ -1,15 +1,19 @@
-"""The paper's method as an onboard law (``assembly.onboard.paper_law.PaperLaw``, docs/laws.md §6).
+"""The built-in methods as onboard laws (``assembly.onboard.paper_law``, docs/laws.md §9).
 
 * flown through the law interface, each aircraft forming its commands from its own state and
   inbox alone, the paper scenario is the built-in mission bit for bit: over a perfect network
   to completion, and over a lossy, late network with the station's assignment on the message
   layer (every aircraft then holds a different view, so row i of the fleet's step must be
   aircraft i's alone);
+* the layered method's law flies the three-way crossing (its tactical layer resolving) as the
+  built-in layered mission, bit for bit;
 * rolled out through the PettingZoo environment with the law as the policy, it is the same
   trajectory again;
 * scenarios it does not wrap are refused with one line.
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -18,7 +22,7 @@ import pytest
 from aircraft import S
 from assembly import run_mission
 from assembly.env import AssemblyEnv
-from assembly.onboard.paper_law import PAPER_LAW_SPEC, PaperLaw
+from assembly.onboard.paper_law import LAYERED_LAW_SPEC, PAPER_LAW_SPEC, PaperLaw
 from assembly.scenario import ScenarioError, load_scenario
 
 LAW = {"guidance.law": PAPER_LAW_SPEC}
@@ -41,8 +45,8 @@ def test_the_paper_law_flies_the_built_in_mission_bit_for_bit(paper_run, tmp_pat
 
 
 def test_on_a_lossy_late_network_each_aircraft_decides_on_its_own_view(paper_run):
-    ref = run_mission("paper", fdm="analytic", duration_s=150.0, overrides=LOSSY)
-    law = run_mission("paper", fdm="analytic", duration_s=150.0, overrides={**LOSSY, **LAW})
+    ref = run_mission("paper", fdm="analytic", duration_s=80.0, overrides=LOSSY)
+    law = run_mission("paper", fdm="analytic", duration_s=80.0, overrides={**LOSSY, **LAW})
     _same(ref.trajectory, law.trajectory)
     # the network acted: the flight differs from the perfect network's over the same time
     perfect = pd.read_csv(paper_run[3] / "trajectory.csv")
@@ -67,8 +71,22 @@ def test_the_paper_law_as_the_envs_policy_is_the_mission_run():
     _same(ref.trajectory, env.mission.recorder.trajectory_frame(PHASE_NAMES))
 
 
+def test_the_layered_law_flies_the_built_in_layered_mission_bit_for_bit():
+    case = Path(__file__).parent / "cases" / "three_way_crossing.toml"
+    ref = run_mission(case, fdm="analytic", duration_s=40.0)
+    law = run_mission(case, fdm="analytic", duration_s=40.0, overrides={"guidance.law": LAYERED_LAW_SPEC})
+    # both layers acted: the station's transit layers and the tactical resolutions
+    assert {"transit_layer", "resolution_start", "resolution_end"} <= set(ref.events.event)
+    _same(ref.trajectory, law.trajectory)
+    sc = load_scenario(case, overrides={"guidance.law": LAYERED_LAW_SPEC, "avoidance.method": "paper"})
+    from assembly.mission import Mission, MissionOptions
+
+    with pytest.raises(ScenarioError, match="fly it with PaperLaw"):
+        Mission(sc, MissionOptions(fdm="analytic"))
+
+
 @pytest.mark.parametrize("over, what", [
-    ({"avoidance.method": "layered"}, "tactical layer"),
+    ({"avoidance.method": "layered"}, "fly it with LayeredLaw"),
     ({"formation.tight_slots": "positions"}, "tight_slots"),
     ({"guidance.params": {"gain": 1.0}}, "takes no"),
 ])

@@ -17,6 +17,10 @@ fleet's true state (the onboard boundary, docs/model.md §13):
 ``law.payload() -> sequence of at most PAYLOAD_SIZE floats`` (optional)
     called after each ``step``: a small message of the law's own, sent in the aircraft's next
     state packet and read by the others in ``Report.payload``.
+``Class.project_avoidance = True`` (optional class attribute, default False)
+    the scenario's ``[avoidance]`` layers stay in the run (the ground station's strategic plan,
+    whose transit layers reach the law in ``OwnState.path_flight_path_rad``); by default a user
+    law flies without them (``assembly.onboard.paper_law.LayeredLaw`` sets it).
 
 The commands, as the inner loop takes them (``aircraft.inner_loop``, docs/model.md §3, §4):
 
