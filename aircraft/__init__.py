@@ -12,8 +12,8 @@ only these. They are imported on first use, so ``import aircraft`` is cheap.
 * the state layout: :class:`S`, :class:`C`, ``STATE_NAMES``, ``CONTROL_NAMES``,
   ``N_STATE``, ``N_CONTROL``, ``ATTITUDE``, ``RATES``, ``POSITION``, :func:`check_fleet_state`;
 * data: :func:`load_aircraft`, :func:`available_aircraft`, :class:`AircraftParams`;
-* control: :class:`InnerLoop`, :class:`InnerLoopGains`, :func:`euler_rate_matrix`,
-  :func:`bank_reference`;
+* control: :class:`InnerLoop`, :class:`InnerLoopGains`, :func:`gains_for` (a type's gains by
+  the per-type rule, docs/model.md §14), :func:`euler_rate_matrix`, :func:`bank_reference`;
 * disturbances: ``AERO_AXES`` (the axes of C_act = k C_nom), :class:`DisturbanceConfig`,
   :class:`DisturbanceInjector`;
 * linear analysis: :func:`linear_models`, :class:`LinearModels`;
@@ -32,6 +32,7 @@ _WHERE = {
     "load_aircraft": "aircraft.params", "available_aircraft": "aircraft.params",
     "AircraftParams": "aircraft.params",
     "InnerLoop": "aircraft.inner_loop", "InnerLoopGains": "aircraft.inner_loop",
+    "gains_for": "aircraft.gain_rule",
     "euler_rate_matrix": "aircraft.dynamics", "bank_reference": "aircraft.attitude",
     "AERO_AXES": "aircraft.aero", "DisturbanceConfig": "aircraft.disturbance",
     "DisturbanceInjector": "aircraft.disturbance_kernel",

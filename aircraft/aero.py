@@ -1,6 +1,6 @@
 """Aerodynamic coefficients, forces and moments of the analytic model (vectorised over N).
 
-The model is the JSBSim A4's, read off it by ``scripts/extract_a4_data.py`` (see
+The model is the JSBSim type's (the A4's by default), read off it by ``python -m aircraft.extract`` (see
 :class:`aircraft.params.AeroDerivatives` for the formulas). The paper's aerodynamic
 mismatch C_act = k · C_nom (Section 4, k = 1.5) is applied per axis to EVERY term of the
 axis, the CL-dependent induced drag included, so the total CD is exactly k × nominal.
@@ -104,6 +104,8 @@ def coefficients(X: np.ndarray, surfaces_rad: np.ndarray, params: AircraftParams
     CY = ad.CY_beta * beta + ad.CY_p * ph + ad.CY_r * rh + ad.CY_da * da + ad.CY_dr * dr
     Cl = (ad.Cl_beta * beta + ad.Cl_p * ph + ad.Cl_r * rh + (ad.Cl_da + ad.Cl_da_mach * mach) * da
           + ad.Cl_dr * dr)
+    if ad.Cl_beta_alpha != 0.0:  # optional term: absent (0), the A4's numbers are unchanged bit for bit
+        Cl = Cl + ad.Cl_beta_alpha * alpha * beta
     Cm = (ad.Cm0 + ad.Cm_alpha * alpha + ad.Cm_q * qh + ad.Cm_adot * adh
           + (ad.Cm_de + ad.Cm_de_mach * mach) * de)
     Cn = ad.Cn_beta * beta + ad.Cn_p * ph + ad.Cn_r * rh + ad.Cn_da * da + ad.Cn_dr * dr

@@ -33,6 +33,7 @@ from aircraft.packed_params import (
     I_CL_DE,
     I_CL_Q,
     I_CLL_BETA,
+    I_CLL_BETA_ALPHA,
     I_CLL_DA,
     I_CLL_DA_MACH,
     I_CLL_DR,
@@ -141,6 +142,8 @@ def aero_one(V, alpha, beta, p, q, r, h, de, da, dr, pk):
     CY = pk[I_CY_BETA] * beta + pk[I_CY_P] * ph + pk[I_CY_R] * rh + pk[I_CY_DA] * da + pk[I_CY_DR] * dr
     Cl = (pk[I_CLL_BETA] * beta + pk[I_CLL_P] * ph + pk[I_CLL_R] * rh
           + (pk[I_CLL_DA] + pk[I_CLL_DA_MACH] * mach) * da + pk[I_CLL_DR] * dr)
+    if pk[I_CLL_BETA_ALPHA] != 0.0:  # optional term (aero.coefficients): 0 leaves Cl untouched
+        Cl = Cl + pk[I_CLL_BETA_ALPHA] * alpha * beta
     Cm = (pk[I_CM0] + pk[I_CM_ALPHA] * alpha + pk[I_CM_Q] * qh
           + (pk[I_CM_DE] + pk[I_CM_DE_MACH] * mach) * de)
     Cn = pk[I_CN_BETA] * beta + pk[I_CN_P] * ph + pk[I_CN_R] * rh + pk[I_CN_DA] * da + pk[I_CN_DR] * dr

@@ -1,4 +1,8 @@
-"""JSBSim backend of :class:`aircraft.fdm.FleetFDM`: N perturbed A4 instances in lockstep.
+"""JSBSim backend of :class:`aircraft.fdm.FleetFDM`: N perturbed instances of one type in lockstep.
+
+The type is the A4 by default, or any of :data:`aircraft.jet_types.SUPPORTED_MODELS`
+(``aircraft=``; docs/aircraft.md): every type is built by :mod:`aircraft.jsbsim_model` with the
+same five changes, so the same properties drive it.
 
 This is the only module (with :mod:`aircraft.jsbsim_model`) that imports jsbsim at run time
 and handles feet, pounds and degrees. Everything that crosses its
@@ -26,6 +30,7 @@ import math
 import operator
 import os
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 from typing import Mapping
 
@@ -34,6 +39,7 @@ import numba
 import numpy as np
 
 from aircraft.fdm import FDMError, IntervalRecord, TrimError, check_interval
+from aircraft.jet_types import SUPPORTED_MODELS, jet_type
 from aircraft.jsbsim_model import (
     CMD_PROPERTY,
     DISTURBANCE_MOMENTS,
@@ -43,7 +49,9 @@ from aircraft.jsbsim_model import (
     aero_function_axes,
     built_model,
     disturbance_property,
+    pos_properties,
     surface_limits,
+    thrust_properties,
 )
 from aircraft.measured_control import measured_control_step
 from aircraft.state import COL_ALPHA, COL_H, COL_PSI, COL_Y, N_CONTROL, N_STATE, C, S, check_dt
@@ -66,7 +74,7 @@ __all__ = [
     "stock_trim", "FG_STATE_NAMES", "FG_INPUT_NAMES", "JSBSimFleet",
 ]
 
-SUPPORTED_AIRCRAFT: tuple[str, ...] = ("A4",)
+SUPPORTED_AIRCRAFT: tuple[str, ...] = SUPPORTED_MODELS  # "A4" first (the default)
 AERO_SCALE_AXES: tuple[str, ...] = tuple(SCALE_PROPERTY)  # drag, side, lift, roll, pitch, yaw
 
 # Choice (the paper gives no location): shared-frame origin 40° N, 0° E at sea level.
@@ -94,13 +102,11 @@ _STATE_PROPS: tuple[str, ...] = (
 )
 _ACCEL_PROPS = ("accelerations/pdot-rad_sec2", "accelerations/qdot-rad_sec2",
                 "accelerations/rdot-rad_sec2")
-_SURFACE_PROPS = (POS_PROPERTY["elevator"], POS_PROPERTY["aileron"], POS_PROPERTY["rudder"])
 _CMD_PROPS = ("fcs/throttle-cmd-norm", CMD_PROPERTY["elevator"], CMD_PROPERTY["aileron"],
               CMD_PROPERTY["rudder"])
 _MOMENT_PROPS = tuple(disturbance_property(name) for name in DISTURBANCE_MOMENTS)
 _NORM_CMD_PROPS = ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm", "fcs/aileron-cmd-norm",
                    "fcs/roll-trim-cmd-norm", "fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm")
-_THRUST_PROP = "propulsion/engine/thrust-lbs"
 # Read by JSBSimFleet.derivative_at: body accelerations (ft/s²), body angular accelerations,
 # Euler-angle rates (rad/s), north/east/up velocities (ft/s).
 _DERIV_PROPS = ("accelerations/udot-ft_sec2", "accelerations/vdot-ft_sec2",
@@ -164,6 +170,12 @@ def state_from_raw_kernel(raw, gain, offset, psi_prev, lon0_rad, alpha_stall_rad
                                   and not abs(X_out[i, COL_ALPHA]) > alpha_stall_rad):
             first_bad = i
     return first_bad
+
+
+def _sum_of(nodes) -> Callable[[], float]:
+    """A getter of the sum of several property nodes (the thrust of all engines)."""
+    getters = tuple(nd.get_double_value for nd in nodes)
+    return lambda: math.fsum(g() for g in getters)
 
 
 def _finite_controls(U: np.ndarray) -> list:
@@ -301,21 +313,24 @@ def _air_start_and_trim(fdm, V_mps, h_m, psi_rad, phi_rad, lat_rad, lon_rad) -> 
 
 
 def stock_trim(V_mps: float, h_m: float, phi_rad: float = 0.0, psi_rad: float = 0.0,
-               origin: tuple[float, ...] = DEFAULT_ORIGIN_RAD) -> dict[str, float]:
-    """Trim the unmodified stock A4 (``load_model("A4")``) at the origin of the frame.
+               origin: tuple[float, ...] = DEFAULT_ORIGIN_RAD, model: str = "A4") -> dict[str, float]:
+    """Trim the unmodified stock model (``load_model(model)``, default the A4) at the origin
+    of the frame.
 
-    The reference for "with k = 1 the perturbed copy trims exactly as the stock A4".
+    The reference for "with k = 1 the perturbed copy trims exactly as the stock A4". The
+    surface angles are the stock ``fcs/*-pos-rad`` properties (0 for a type whose stock FCS
+    writes only normalised positions, the T38).
     Returns ``throttle``, ``elevator_rad``, ``aileron_rad``, ``rudder_rad``, ``alpha_rad``,
     ``theta_rad``, ``phi_rad``. Raises :class:`TrimError` if FGTrim fails.
     """
     _silence_jsbsim()
     frame = LocalFrame(*(float(v) for v in origin))
     fdm = jsbsim.FGFDMExec(str(Path(jsbsim.get_default_root_dir())))
-    fdm.load_model("A4")
+    fdm.load_model(jet_type(model).model)
     try:
         _air_start_and_trim(fdm, V_mps, h_m, psi_rad, phi_rad, frame.lat0_rad, frame.lon0_rad)
     except jsbsim.TrimFailureError:
-        raise TrimError(f"stock A4 trim failed at V = {V_mps:g} m/s, h = {h_m:g} m, bank = "
+        raise TrimError(f"stock {model} trim failed at V = {V_mps:g} m/s, h = {h_m:g} m, bank = "
                         f"{phi_rad:g} rad{_recent_jsbsim_errors()}") from None
     return {"throttle": fdm["fcs/throttle-cmd-norm"],
             "elevator_rad": fdm[POS_PROPERTY["elevator"]],
@@ -353,7 +368,7 @@ class JSBSimFleet:
     cache_dir : Path, optional
         Cache for the built model (see :func:`aircraft.jsbsim_model.build_perturbed_a4`).
     aircraft : str
-        Only ``"A4"`` is supported.
+        The JSBSim type, one of :data:`SUPPORTED_AIRCRAFT` (case-insensitive); default ``"A4"``.
     native_turbulence : aircraft.wind.JSBSimTurbulence, optional
         JSBSim's own MIL-F-8785C turbulence (``WindParams.jsbsim_turbulence``), one seed per
         instance, switched on after every trim; None (default): turbulence off
@@ -368,7 +383,7 @@ class JSBSimFleet:
     def __init__(self, n: int, dt_s: float = 1.0 / 120.0, aero_scale: float | dict = 1.5,
                  origin: tuple[float, ...] = DEFAULT_ORIGIN_RAD, cache_dir: Path | str | None = None,
                  aircraft: str = "A4", native_turbulence=None, method: str = "numba"):
-        if str(aircraft).upper() not in SUPPORTED_AIRCRAFT:
+        if str(aircraft).upper() not in {m.upper() for m in SUPPORTED_AIRCRAFT}:
             raise ValueError(f"unknown JSBSim aircraft {aircraft!r}; supported: {list(SUPPORTED_AIRCRAFT)}")
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"n = {n!r}; expected an integer number of aircraft >= 1")
@@ -382,7 +397,7 @@ class JSBSimFleet:
             self.frame = LocalFrame(*(float(v) for v in origin))
         except TypeError:
             raise ValueError(f"origin = {origin!r}; expected (lat0_rad, lon0_rad[, h0_m])") from None
-        self.aircraft = SUPPORTED_AIRCRAFT[0]
+        self.aircraft = jet_type(aircraft).model
         if native_turbulence is not None:
             seeds = getattr(native_turbulence, "seeds", None)
             if seeds is None or not callable(getattr(native_turbulence, "properties", None)):
@@ -393,7 +408,11 @@ class JSBSimFleet:
                                  "aircraft (expected one seed per instance)")
         self.native_turbulence = native_turbulence
         _silence_jsbsim()
-        self._model = built_model(cache_dir)
+        self._model = built_model(cache_dir, self.aircraft)
+        pos = pos_properties(self.aircraft)
+        self._surface_props = (pos["elevator"], pos["aileron"], pos["rudder"])
+        self._thrust_props = thrust_properties(self._model.aircraft_dir / self._model.name /
+                                               f"{self._model.name}.xml")
         self._tick = 0
         self._trimmed = False
         self._fresh = False
@@ -453,9 +472,11 @@ class JSBSimFleet:
         self._get_state = [[nd.get_double_value for nd in row] for row in nodes(_STATE_PROPS)]
         self._flat_state_getters = [g for row in self._get_state for g in row]
         self._get_accel = [[nd.get_double_value for nd in row] for row in nodes(_ACCEL_PROPS)]
-        self._get_surf = [[nd.get_double_value for nd in row] for row in nodes(_SURFACE_PROPS)]
+        self._get_surf = [[nd.get_double_value for nd in row] for row in nodes(self._surface_props)]
         self._flat_surf_getters = [g for row in self._get_surf for g in row]
-        self._get_thrust = [row[0].get_double_value for row in nodes((_THRUST_PROP,))]
+        # One getter per engine; the A4's one engine is read as before (no sum).
+        self._get_thrust = [row[0].get_double_value if len(row) == 1 else _sum_of(row)
+                            for row in nodes(self._thrust_props)]
         self._set_cmd = [[nd.set_double_value for nd in row] for row in nodes(_CMD_PROPS)]
         self._set_moment = [[nd.set_double_value for nd in row] for row in nodes(_MOMENT_PROPS)]
         # Per instance: the four command setters and the three moment setters (batched writes).
@@ -858,7 +879,7 @@ class JSBSimFleet:
         u_names = tuple(lin.u_names)
         if u_names != FG_INPUT_NAMES:
             raise ValueError(f"FGLinearization inputs {u_names}; expected {FG_INPUT_NAMES}")
-        lim = surface_limits()  # the limits the direct channels were built with
+        lim = surface_limits(self.aircraft)  # the limits the direct channels were built with
         rad_per_norm = {"ThtlCmd": 1.0, "DaCmd": lim.aileron_max_rad,
                         "DeCmd": 0.5 * (lim.elevator_max_rad - lim.elevator_min_rad),
                         "DrCmd": lim.rudder_max_rad}

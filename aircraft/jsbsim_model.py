@@ -1,7 +1,8 @@
-"""Build the perturbed copy of JSBSim's A4 (Skyhawk) into a cache folder.
+"""Build the perturbed copy of a JSBSim jet (the A4 Skyhawk, or another type of
+:mod:`aircraft.jet_types`) into a cache folder.
 
-The copy differs from the stock ``aircraft/A4/A4.xml`` of the jsbsim wheel in five ways
-(measured facts in docs/jsbsim.md §2-3):
+The copy differs from the stock ``aircraft/<model>/<model>.xml`` of the jsbsim wheel in five
+ways (measured facts in docs/jsbsim.md §2-3; the other types in docs/aircraft.md):
 
 (a) every ``<function>`` directly under ``<aerodynamics><axis>`` is multiplied by a runtime
     property ``aero/scale/<axis>`` (default 1), so C_act = k · C_nom holds per axis; the
@@ -20,8 +21,15 @@ The copy differs from the stock ``aircraft/A4/A4.xml`` of the jsbsim wheel in fi
     only written by JSBSim's turbulence model and cannot be set). With the properties at 0
     the model is the stock one to the last bit (x − 0 = x).
 
+For a type other than the A4 (:func:`transform_xml`), (b) also removes the stock FCS
+systems that hold the channels (F4N), writes each surface to the properties the stock
+aerodynamics read with the type's factor (the T38 reads normalised positions), and links
+every engine's throttle position to ``fcs/throttle-cmd-norm`` (engine 0), so one throttle
+command drives all engines as FGTrim's does.
+
 The folder is keyed by a hash of the source XML, the jsbsim version, this builder's version
-and the surface limits, and is reused while they are unchanged.
+and the surface limits (and, for the other types, their :class:`~aircraft.jet_types.JetType`),
+and is reused while they are unchanged.
 """
 from __future__ import annotations
 
@@ -33,13 +41,15 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from aircraft.jet_types import JetType, jet_type
 from aircraft.params import SurfaceLimits, available_aircraft, load_aircraft
 
 __all__ = [
     "BUILDER_VERSION", "MODEL_NAME", "AERO_AXES", "SCALE_PROPERTY", "INDUCED_DRAG_FUNCTION", "CMD_PROPERTY",
     "POS_PROPERTY", "RIGHT_AILERON_POS_PROPERTY", "DISTURBANCE_MOMENTS", "AERO_RATE_PROPERTY",
     "GUST_RATE_PROPERTY", "disturbance_property", "BuiltModel", "default_cache_dir", "surface_limits",
-    "transform_a4_xml", "build_perturbed_a4", "aero_function_axes", "built_model",
+    "transform_a4_xml", "build_perturbed_a4", "aero_function_axes", "built_model", "transform_xml",
+    "build_perturbed", "pos_properties", "thrust_properties", "ACTUATOR_PROPERTY",
 ]
 
 # Bump whenever the transformation below changes: it invalidates every cached copy.
@@ -63,6 +73,10 @@ POS_PROPERTY = {
     "rudder": "fcs/rudder-pos-rad",
 }
 RIGHT_AILERON_POS_PROPERTY = "fcs/right-aileron-pos-rad"
+# The other types: the direct channel's actuator output (radians), whatever the stock
+# aerodynamics read (JSBSim names a component's property fcs/<lower-case name, '-' for ' '>).
+ACTUATOR_PROPERTY = {"elevator": "fcs/pitch-actuator", "aileron": "fcs/roll-actuator",
+                     "rudder": "fcs/yaw-actuator"}
 
 # One external body-frame moment per axis: name -> unit direction (roll L, pitch M, yaw N).
 DISTURBANCE_MOMENTS: dict[str, tuple[float, float, float]] = {
@@ -101,15 +115,36 @@ def default_cache_dir() -> Path:
     return Path.home() / ".cache" / "assembly-sim" / "jsbsim"
 
 
-def surface_limits() -> SurfaceLimits:
-    """The A4's surface travel and rate limits, from ``data/aircraft/a4.toml`` if present.
+def surface_limits(model: str = MODEL_NAME) -> SurfaceLimits:
+    """A type's surface travel and rate limits (the direct channels clip to them).
 
-    Falls back to :class:`aircraft.params.SurfaceLimits` defaults (elevator −0.35…+0.30 rad,
-    aileron and rudder ±0.35 rad, 1.0472 rad/s), the same numbers the analytic model uses.
+    The A4's come from ``data/aircraft/a4.toml`` if present, else the
+    :class:`aircraft.params.SurfaceLimits` defaults (elevator −0.35…+0.30 rad, aileron and
+    rudder ±0.35 rad, 1.0472 rad/s), the same numbers the analytic model uses. Another
+    type's are its :class:`~aircraft.jet_types.JetType` ``limits`` (which the extraction
+    writes into its toml).
     """
+    jt = jet_type(model)
+    if jt.model != MODEL_NAME:
+        return jt.limits
     if "a4" in available_aircraft():
         return load_aircraft("a4").limits
     return SurfaceLimits()
+
+
+def pos_properties(model: str = MODEL_NAME) -> dict[str, str]:
+    """The property holding each surface's angle in radians (what the backend reads):
+    :data:`POS_PROPERTY` for the A4, the direct channels' :data:`ACTUATOR_PROPERTY` else."""
+    return dict(POS_PROPERTY) if jet_type(model).model == MODEL_NAME else dict(ACTUATOR_PROPERTY)
+
+
+def thrust_properties(xml_path: Path | str) -> tuple[str, ...]:
+    """``propulsion/engine[i]/thrust-lbs`` of every engine of an aircraft file (the A4's one
+    engine: ``propulsion/engine/thrust-lbs``)."""
+    n = len(ET.parse(xml_path).getroot().findall("propulsion/engine"))
+    if n <= 1:
+        return ("propulsion/engine/thrust-lbs",)
+    return tuple(f"propulsion/engine[{i}]/thrust-lbs" for i in range(n))
 
 
 def _jsbsim_root() -> Path:
@@ -198,7 +233,7 @@ def _gust_relative_rates(root: ET.Element) -> None:
 
 
 def _direct_channel(fcs: ET.Element, name: str, norm_inputs: tuple[str, ...], cmd: str,
-                    lo: float, hi: float, rate_rps: float, outputs: tuple[str, ...]) -> None:
+                    lo: float, hi: float, rate_rps: float, outputs: tuple[str, ...]) -> ET.Element:
     """Norm path (kept for FGTrim) + radian command, clipped, rate-limited actuator."""
     key = name.lower()
     ch = _sub(fcs, "channel", name=name)
@@ -224,6 +259,7 @@ def _direct_channel(fcs: ET.Element, name: str, norm_inputs: tuple[str, ...], cm
     _sub(act, "rate_limit", _fmt(rate_rps))
     for out in outputs:
         _sub(act, "output", out)
+    return ch
 
 
 def _direct_fcs(root: ET.Element, src: Path, limits: SurfaceLimits) -> None:
@@ -290,6 +326,95 @@ def transform_a4_xml(xml_text: str, src: Path, limits: SurfaceLimits) -> str:
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
+_CHANNELS = (("Pitch", "elevator", ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm")),
+             ("Roll", "aileron", ("fcs/aileron-cmd-norm", "fcs/roll-trim-cmd-norm")),
+             ("Yaw", "rudder", ("fcs/rudder-cmd-norm", "fcs/yaw-trim-cmd-norm")))
+_THROTTLE_CMD = "fcs/throttle-cmd-norm"
+
+
+def _direct_fcs_general(root: ET.Element, src: Path, jt: JetType, limits: SurfaceLimits) -> None:
+    """(b) for any type: drop the stock Pitch/Roll/Yaw channels (or the systems holding them),
+    add direct channels writing the type's surface properties (``JetType.surface_outputs``)."""
+    if jt.fcs_systems:
+        systems = {el.get("file"): el for el in root.findall("system")}
+        missing = sorted(set(jt.fcs_systems) - set(systems))
+        if missing:
+            raise ValueError(f"{src}: FCS systems {missing} not found; expected the stock {jt.model}")
+        for name in jt.fcs_systems:
+            root.remove(systems[name])
+    fcs = root.find("flight_control")
+    if fcs is None:
+        fcs = ET.Element("flight_control", {"name": f"FCS: {jt.model} direct channels"})
+        root.insert(list(root).index(root.find("aerodynamics")), fcs)
+    if not jt.fcs_systems:
+        names = {ch.get("name") for ch in fcs.findall("channel")}
+        missing = sorted({"Pitch", "Roll", "Yaw"} - names)
+        if missing:
+            raise ValueError(f"{src}: FCS channels {missing} not found; expected the stock {jt.model} FCS")
+        for ch in list(fcs.findall("channel")):
+            if ch.get("name") in ("Pitch", "Roll", "Yaw"):
+                fcs.remove(ch)
+    for i, cmd in enumerate(CMD_PROPERTY.values()):
+        decl = ET.Element("property", {"value": "0"})
+        decl.text = cmd
+        fcs.insert(i, decl)
+    bounds = {"elevator": (limits.elevator_min_rad, limits.elevator_max_rad),
+              "aileron": (-limits.aileron_max_rad, limits.aileron_max_rad),
+              "rudder": (-limits.rudder_max_rad, limits.rudder_max_rad)}
+    for name, surface, norm_inputs in _CHANNELS:
+        outs = jt.surface_outputs[surface]
+        direct = tuple(prop for prop, factor in outs if factor == 1.0)
+        ch = _direct_channel(fcs, name, norm_inputs, CMD_PROPERTY[surface], *bounds[surface],
+                             limits.surface_rate_rps, direct)
+        for k, (prop, factor) in enumerate((o for o in outs if o[1] != 1.0)):
+            g = _sub(ch, "pure_gain", name=f"{name} Output {k}")
+            _sub(g, "input", ACTUATOR_PROPERTY[surface])
+            _sub(g, "gain", _fmt(factor))
+            _sub(g, "output", prop)
+    _link_throttles(root, fcs)
+
+
+def _link_throttles(root: ET.Element, fcs: ET.Element) -> None:
+    """Every engine's throttle follows ``fcs/throttle-cmd-norm`` (engine 0): stock FCS inputs
+    ``fcs/throttle-cmd-norm[i]`` read engine 0's command, and an engine whose position no
+    component writes gets it from a unit gain (FGFCS copies command to position first)."""
+    n = len(root.findall("propulsion/engine"))
+    written = set()
+    for el in fcs.iter():
+        if el.tag == "input" and (el.text or "").strip().startswith(_THROTTLE_CMD + "["):
+            el.text = _THROTTLE_CMD
+        if el.tag == "output":
+            written.add((el.text or "").strip())
+    positions = (f"fcs/throttle-pos-norm[{i}]" for i in range(1, n))
+    todo = [p for p in positions if p not in written]
+    if todo:
+        ch = _sub(fcs, "channel", name="Throttle Link")
+        g = _sub(ch, "pure_gain", name="Throttle Link Gain")
+        _sub(g, "input", _THROTTLE_CMD)
+        _sub(g, "gain", "1")
+        for out in todo:
+            _sub(g, "output", out)
+
+
+def transform_xml(xml_text: str, src: Path, limits: SurfaceLimits, model: str = MODEL_NAME) -> str:
+    """The perturbed copy of any supported type: :func:`transform_a4_xml` for the A4 (unchanged,
+    bit for bit), else the same five changes with the type's FCS (:func:`_direct_fcs_general`)."""
+    jt = jet_type(model)
+    if jt.model == MODEL_NAME:
+        return transform_a4_xml(xml_text, src, limits)
+    try:
+        root = ET.fromstring(xml_text)
+    except ET.ParseError as exc:
+        raise ValueError(f"{src}: not valid XML ({exc})") from exc
+    _scale_aerodynamics(root, src)
+    _gust_relative_rates(root)
+    _direct_fcs_general(root, src, jt, limits)
+    _external_moments(root)
+    _remove_outputs(root)
+    ET.indent(root, space=" ")
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
 # ---------------------------------------------------------------------------------------
 # Cache
 # ---------------------------------------------------------------------------------------
@@ -304,14 +429,23 @@ def _cache_key(xml_bytes: bytes, limits: SurfaceLimits) -> str:
 
 
 def build_perturbed_a4(cache_dir: Path | str | None = None) -> Path:
-    """Build (once) the perturbed A4 and return the aircraft folder that holds ``A4/A4.xml``.
+    """Build (once) the perturbed A4 and return the aircraft folder that holds ``A4/A4.xml``
+    (:func:`build_perturbed` for the A4)."""
+    return build_perturbed(MODEL_NAME, cache_dir)
+
+
+def build_perturbed(model: str = MODEL_NAME, cache_dir: Path | str | None = None) -> Path:
+    """Build (once) the perturbed copy of ``model`` and return the aircraft folder holding
+    ``<model>/<model>.xml``.
 
     Parameters
     ----------
+    model : str
+        A type of :data:`aircraft.jet_types.SUPPORTED_MODELS` (case-insensitive).
     cache_dir : Path, optional
         Cache root; default :func:`default_cache_dir`. The copy goes to
-        ``cache_dir/A4-<hash>/aircraft/A4/``, built in a temporary folder and renamed into
-        place, so a half-built copy is never used.
+        ``cache_dir/<model>-<hash>/aircraft/<model>/``, built in a temporary folder and renamed
+        into place, so a half-built copy is never used.
 
     Returns
     -------
@@ -321,14 +455,19 @@ def build_perturbed_a4(cache_dir: Path | str | None = None) -> Path:
     Raises
     ------
     ValueError
-        The cache folder cannot be created, read or written (the message names the path).
+        Unknown model, or the cache folder cannot be created, read or written (the message
+        names the path).
     """
+    jt = jet_type(model)
+    name = jt.model
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    src = _jsbsim_root() / "aircraft" / MODEL_NAME / f"{MODEL_NAME}.xml"
+    src = _jsbsim_root() / "aircraft" / name / f"{name}.xml"
     xml_bytes = src.read_bytes()
-    limits = surface_limits()
-    final = cache / f"{MODEL_NAME}-{_cache_key(xml_bytes, limits)}"
-    target_xml = final / "aircraft" / MODEL_NAME / f"{MODEL_NAME}.xml"
+    limits = surface_limits(name)
+    # The A4's key is unchanged; another type's also holds its JetType.
+    key = _cache_key(xml_bytes if name == MODEL_NAME else xml_bytes + repr(jt).encode(), limits)
+    final = cache / f"{name}-{key}"
+    target_xml = final / "aircraft" / name / f"{name}.xml"
     try:
         if target_xml.is_file():
             with target_xml.open("rb") as fh:  # prove it is readable now, not at load time
@@ -341,10 +480,10 @@ def build_perturbed_a4(cache_dir: Path | str | None = None) -> Path:
                          f"({exc.strerror or exc}); expected a readable, writable directory "
                          "(set ASSEMBLY_CACHE_DIR or pass cache_dir)") from exc
     try:
-        text = transform_a4_xml(xml_bytes.decode("utf-8"), src, limits)
+        text = transform_xml(xml_bytes.decode("utf-8"), src, limits, name)
         # Copy the whole stock folder (other files it may reference), then overwrite the XML.
-        shutil.copytree(src.parent, tmp / "aircraft" / MODEL_NAME)
-        (tmp / "aircraft" / MODEL_NAME / f"{MODEL_NAME}.xml").write_text(text, encoding="utf-8")
+        shutil.copytree(src.parent, tmp / "aircraft" / name)
+        (tmp / "aircraft" / name / f"{name}.xml").write_text(text, encoding="utf-8")
         try:
             os.rename(tmp, final)
         except OSError:
@@ -366,9 +505,11 @@ def aero_function_axes(xml_path: Path | str) -> dict[str, str]:
             for axis in root.iterfind("aerodynamics/axis") for fn in axis.findall("function")}
 
 
-def built_model(cache_dir: Path | str | None = None) -> BuiltModel:
-    """Build (or reuse) the perturbed A4 and return the three load paths."""
-    aircraft_dir = build_perturbed_a4(cache_dir)
+def built_model(cache_dir: Path | str | None = None, model: str = MODEL_NAME) -> BuiltModel:
+    """Build (or reuse) the perturbed copy of ``model`` (default the A4) and return the three
+    load paths."""
+    name = jet_type(model).model
+    aircraft_dir = build_perturbed(name, cache_dir)
     root = _jsbsim_root()
     return BuiltModel(aircraft_dir=aircraft_dir, engine_dir=root / "engine",
-                      systems_dir=root / "systems")
+                      systems_dir=root / "systems", name=name)

@@ -68,6 +68,16 @@ class Mode:
         zeta = -lam.real / wn if wn > 0.0 else 1.0
         return cls(name, lam, float(wn), float(zeta))
 
+    @classmethod
+    def from_real_pair(cls, name: str, lam1: float, lam2: float) -> "Mode":
+        """An overdamped second-order mode from its two real poles: the polynomial
+        s² + 2ζωn s + ωn² = (s − λ1)(s − λ2), so ωn = √(λ1 λ2), ζ = −(λ1 + λ2) / (2ωn) ≥ 1; the
+        eigenvalue kept is the slower pole (the F4N's short period at 3000 m, docs/aircraft.md)."""
+        wn = float(np.sqrt(lam1 * lam2))
+        zeta = float(-(lam1 + lam2) / (2.0 * wn))
+        slow = lam1 if abs(lam1) < abs(lam2) else lam2
+        return cls(name, complex(float(slow), 0.0), wn, zeta)
+
     def to_json(self) -> dict:
         """``{"eigenvalue": [re, im], "wn_rad_s", "zeta"}``."""
         return {"eigenvalue": [float(self.eigenvalue.real), float(self.eigenvalue.imag)],
@@ -187,13 +197,20 @@ def identify_modes(lon_eigs, lat_eigs) -> dict[str, Mode]:
     Raises
     ------
     ModeIdentificationError
-        The longitudinal poles are not two complex pairs, or the lateral poles are not one
-        complex pair and two real poles; the message lists the eigenvalues.
+        The longitudinal poles are not two complex pairs (or one slow pair and two stable real
+        poles faster than it: an overdamped short period, :meth:`Mode.from_real_pair`), or the
+        lateral poles are not one complex pair and two real poles; the message lists the
+        eigenvalues.
     """
     lon = np.asarray(lon_eigs, dtype=complex).ravel()
     lat = np.asarray(lat_eigs, dtype=complex).ravel()
     pairs = sorted((l for l in lon if l.imag > OSCILLATORY_IM_TOL), key=abs)
-    if len(pairs) != 2:
+    lon_real = [l.real for l in lon if abs(l.imag) <= OSCILLATORY_IM_TOL]
+    short_period = None
+    if (len(pairs) == 1 and len(lon_real) == 2 and max(lon_real) < 0.0
+            and min(abs(v) for v in lon_real) > abs(pairs[0])):
+        short_period = Mode.from_real_pair("short_period", *lon_real)
+    elif len(pairs) != 2:
         raise ModeIdentificationError(
             f"longitudinal eigenvalues {np.round(lon, 5).tolist()}: expected two complex "
             "pairs (short period and phugoid)")
@@ -204,7 +221,7 @@ def identify_modes(lon_eigs, lat_eigs) -> dict[str, Mode]:
             f"lateral eigenvalues {np.round(lat, 5).tolist()}: expected one complex pair "
             "(Dutch roll) and two real poles (roll, spiral)")
     return {
-        "short_period": Mode.from_eigenvalue("short_period", pairs[1]),
+        "short_period": short_period or Mode.from_eigenvalue("short_period", pairs[1]),
         "phugoid": Mode.from_eigenvalue("phugoid", pairs[0]),
         "roll": Mode.from_eigenvalue("roll", real[0]),  # most negative: fastest
         "dutch_roll": Mode.from_eigenvalue("dutch_roll", lat_pairs[0]),

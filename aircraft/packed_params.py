@@ -27,6 +27,9 @@ AERO_SCALARS: tuple[str, ...] = (
     "CY_dr", "Cl_beta", "Cl_p", "Cl_r", "Cl_da", "Cl_da_mach", "Cl_dr", "Cm0", "Cm_alpha", "Cm_q",
     "Cm_adot", "Cm_de", "Cm_de_mach", "Cn_beta", "Cn_p", "Cn_r", "Cn_da", "Cn_dr", "alpha_max_rad")
 
+# Optional scalar derivatives (default 0: the kernels skip the term), see AeroDerivatives.
+AERO_OPTIONAL_SCALARS: tuple[str, ...] = ("Cl_beta_alpha",)
+
 PACKED = Layout("packed aircraft parameters", [
     ("mass_kg", 1),
     ("c", 9),  # Stevens & Lewis c1..c9, AircraftParams.c order
@@ -41,6 +44,9 @@ PACKED = Layout("packed aircraft parameters", [
     ("n_throttle", 1), ("off_throttle", 1), ("n_speed", 1), ("off_speed", 1),
     ("n_altitude", 1), ("off_altitude", 1),
     ("off_thrust", 1),  # thrust_table_n[ih, iv, it] at off_thrust + (ih * n_speed + iv) * n_throttle + it
+    # Optional aerodynamic terms (AeroDerivatives defaults 0), appended last so that every offset
+    # above is unchanged.
+    *((name, 1) for name in AERO_OPTIONAL_SCALARS),
 ])
 N_SCALARS = PACKED.size
 
@@ -65,6 +71,7 @@ I_CLL_R = PACKED.Cl_r
 I_CLL_DA = PACKED.Cl_da
 I_CLL_DA_MACH = PACKED.Cl_da_mach
 I_CLL_DR = PACKED.Cl_dr
+I_CLL_BETA_ALPHA = PACKED.Cl_beta_alpha
 I_CM0 = PACKED.Cm0
 I_CM_ALPHA = PACKED.Cm_alpha
 I_CM_Q = PACKED.Cm_q
@@ -119,7 +126,7 @@ def pack_params(params: AircraftParams, scale: float | Mapping[str, float] = 1.0
     pk[L.mass_kg] = params.mass_kg
     pk[L.slice("c")] = params.c
     pk[L.wing_area_m2], pk[L.span_m], pk[L.chord_m] = params.wing_area_m2, params.span_m, params.chord_m
-    for name in AERO_SCALARS:
+    for name in AERO_SCALARS + AERO_OPTIONAL_SCALARS:
         pk[getattr(L, name)] = getattr(ad, name)
     pk[L.slice("aero_ref_offset_m")] = ad.aero_ref_offset_m
     pk[L.slice("thrust_offset_m")] = e.thrust_offset_m
@@ -144,4 +151,5 @@ def pack_params(params: AircraftParams, scale: float | Mapping[str, float] = 1.0
     return pk
 
 
-__all__ = ["PACKED", "AERO_SCALARS", "N_SCALARS", "pack_params"] + [n for n in dir() if n.startswith("I_")]
+__all__ = (["PACKED", "AERO_SCALARS", "AERO_OPTIONAL_SCALARS", "N_SCALARS", "pack_params"]
+           + [n for n in dir() if n.startswith("I_")])

@@ -1,7 +1,8 @@
 """Aircraft parameters (mass, inertia, geometry, aerodynamics, engine, surface limits).
 
-The numbers live in ``data/aircraft/<name>.toml`` (for the A4 generated from the JSBSim
-model by ``scripts/extract_a4_data.py``); :func:`load_aircraft` reads and validates them.
+The numbers live in ``data/aircraft/<name>.toml`` (generated from the JSBSim models by
+``python -m aircraft.extract MODEL``; the A4's by its wrapper ``scripts/extract_a4_data.py``;
+docs/aircraft.md); :func:`load_aircraft` reads and validates them.
 All values are SI and radians. Body axes: x forward, y right, z down, origin at the CG.
 """
 from __future__ import annotations
@@ -71,11 +72,15 @@ class AeroDerivatives:
     CL = CL(α) + CL_q q̂ + CL_de δe
     CD = CD0(α) + CD_induced_k CL² + CD_beta_abs |β| + CD_de_abs |δe|
     CY = CY_beta β + CY_p p̂ + CY_r r̂ + CY_da δa + CY_dr δr
-    Cl = Cl_beta β + Cl_p p̂ + Cl_r r̂ + (Cl_da + Cl_da_mach M) δa + Cl_dr δr
+    Cl = Cl_beta β + Cl_p p̂ + Cl_r r̂ + (Cl_da + Cl_da_mach M) δa + Cl_dr δr [+ Cl_beta_alpha α β]
     Cm = Cm0 + Cm_alpha α + Cm_q q̂ + Cm_adot α̇̂ + (Cm_de + Cm_de_mach M) δe
     Cn = Cn_beta β + Cn_p p̂ + Cn_r r̂ + Cn_da δa + Cn_dr δr
 
     CL(α) and CD0(α) are piecewise-linear tables on ``alpha_table_rad`` (clamped outside).
+
+    Optional terms (absent from a data file: 0, and then not evaluated at all, so a file
+    without them gives the same numbers bit for bit): ``Cl_beta_alpha``, the change of Clβ
+    with α (the T38's Clβ is a table linear in α; docs/aircraft.md).
     """
 
     alpha_table_rad: np.ndarray
@@ -110,6 +115,7 @@ class AeroDerivatives:
     Cn_dr: float
     aero_ref_offset_m: np.ndarray  # (3,) body axes, CG -> aerodynamic reference point
     alpha_max_rad: float  # validity/stall limit of the tables (FDMError beyond it)
+    Cl_beta_alpha: float = 0.0  # optional: dClβ/dα (1/rad²), the term Cl_beta_alpha α β
 
 
 @dataclass(frozen=True)
@@ -133,10 +139,14 @@ class EngineParams:
 
 @dataclass(frozen=True)
 class Envelope:
-    """The flight envelope the aircraft data cover: (lowest, highest) true airspeed and altitude."""
+    """The flight envelope the aircraft data cover: (lowest, highest) true airspeed and altitude,
+    and (when the data file states them, its ``[envelope]`` table) the trim speeds and altitude
+    the derivatives were read at (docs/aircraft.md)."""
 
     speed_range_mps: tuple[float, float]
     altitude_range_m: tuple[float, float]
+    trim_speeds_mps: tuple[float, ...] | None = None
+    trim_altitude_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -155,14 +165,18 @@ class AircraftParams:
     aero: AeroDerivatives
     engine: EngineParams
     limits: SurfaceLimits = field(default_factory=SurfaceLimits)
+    declared_envelope: Envelope | None = None  # the file's [envelope] table, if it has one
 
     @property
     def envelope(self) -> "Envelope":
         """Where the data are valid: the speeds and altitudes the engine map was measured at.
 
         Outside it the thrust map is clamped at its edges, so the analytic model and every
-        controller's nominal model (both backends) would fly on extrapolated data.
+        controller's nominal model (both backends) would fly on extrapolated data. A file with
+        an ``[envelope]`` table (every type but the A4) states it, with its trim speeds.
         """
+        if self.declared_envelope is not None:
+            return self.declared_envelope
         e = self.engine
         return Envelope((float(e.speed_table_mps[0]), float(e.speed_table_mps[-1])),
                         (float(e.altitude_table_m[0]), float(e.altitude_table_m[-1])))
@@ -201,6 +215,7 @@ class AircraftParams:
 _POSITIVE = {"mass_kg", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2", "wing_area_m2", "span_m",
              "chord_m", "spool_tau_s", "alpha_max_rad"}
 _VECTOR3 = {"aero_ref_offset_m", "thrust_offset_m"}
+_OPTIONAL_AERO = {"Cl_beta_alpha"}  # AeroDerivatives fields with a default (absent: 0)
 
 
 def available_aircraft() -> list[str]:
@@ -272,6 +287,8 @@ def _parse(doc: Mapping[str, Any], src: Path) -> AircraftParams:
             aero_kw[f.name] = _array(aero_t, f.name, "aero.", src)
         elif f.name in _VECTOR3:
             aero_kw[f.name] = _array(aero_t, f.name, "aero.", src, (3,))
+        elif f.name in _OPTIONAL_AERO and f.name not in aero_t:
+            continue  # the dataclass default (0: the term is not evaluated)
         else:
             aero_kw[f.name] = _number(aero_t, f.name, "aero.", src)
     _increasing(aero_kw["alpha_table_rad"], "aero.alpha_table_rad", src)
@@ -303,8 +320,34 @@ def _parse(doc: Mapping[str, Any], src: Path) -> AircraftParams:
     if np.any(limits.lower_rad >= limits.upper_rad) or limits.surface_rate_rps <= 0:
         raise ValueError(f"{src}: [limits] {lim_kw}; expected min < max and a rate > 0")
 
+    engine = EngineParams(**eng_kw)
+    envelope = _parse_envelope(doc["envelope"], engine, src) if "envelope" in doc else None
     return AircraftParams(name=str(name), **scalars, aero=AeroDerivatives(**aero_kw),
-                          engine=EngineParams(**eng_kw), limits=limits)
+                          engine=engine, limits=limits, declared_envelope=envelope)
+
+
+def _parse_envelope(env_t: Mapping[str, Any], engine: EngineParams, src: Path) -> Envelope:
+    """The ``[envelope]`` table: ranges inside the thrust map's, three increasing trim speeds
+    inside the speed range, the trim altitude inside the altitude range."""
+    speed = _array(env_t, "speed_range_mps", "envelope.", src, (2,))
+    alt = _array(env_t, "altitude_range_m", "envelope.", src, (2,))
+    trims = _array(env_t, "trim_speeds_mps", "envelope.", src, (3,))
+    h_trim = _number(env_t, "trim_altitude_m", "envelope.", src)
+    for key, rng, table in (("speed_range_mps", speed, engine.speed_table_mps),
+                            ("altitude_range_m", alt, engine.altitude_table_m)):
+        _increasing(rng, "envelope." + key, src)
+        if rng[0] < table[0] or rng[1] > table[-1]:
+            raise ValueError(f"{src}: key 'envelope.{key}' = {rng.tolist()} reaches outside the thrust "
+                             f"map ({table[0]:g}..{table[-1]:g}); expected a range the data cover")
+    _increasing(trims, "envelope.trim_speeds_mps", src)
+    if speed[0] <= 0 or trims[0] < speed[0] or trims[-1] > speed[1]:
+        raise ValueError(f"{src}: key 'envelope.trim_speeds_mps' = {trims.tolist()}; expected speeds "
+                         f"> 0 inside speed_range_mps {speed.tolist()}")
+    if not alt[0] <= h_trim <= alt[1]:
+        raise ValueError(f"{src}: key 'envelope.trim_altitude_m' = {h_trim!r}; expected a value inside "
+                         f"altitude_range_m {alt.tolist()}")
+    return Envelope((float(speed[0]), float(speed[1])), (float(alt[0]), float(alt[1])),
+                    tuple(float(v) for v in trims), h_trim)
 
 
 def load_aircraft(name: str = "a4", path: str | Path | None = None) -> AircraftParams:

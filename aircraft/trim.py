@@ -1,4 +1,4 @@
-"""Trim and linear analysis of the A4 on either backend.
+"""Trim and linear analysis of the A4 (or another type of :mod:`aircraft.jet_types`) on either backend.
 
 ``python -m aircraft.trim --fdm jsbsim|analytic --speed 150 --altitude 3000 --scale 1.5
 [--bank 30] [--out DIR] [--json]`` trims, linearises through the common FDM interface
@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from aircraft.fdm import FDMError, make_fdm
+from aircraft.jet_types import jet_type
 from aircraft.linearize import (
     MODE_NAMES,
     ModeIdentificationError,
@@ -95,7 +96,7 @@ def _mode_differences(modes, ref) -> dict:
 
 def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
             bank_rad: float = 0.0, dt_s: float = DEFAULT_DT_S,
-            fg_check: bool = True) -> list[dict]:
+            fg_check: bool = True, aircraft: str = "A4") -> list[dict]:
     """Trim and linearise one aircraft per speed (one fleet, so one vectorised pass).
 
     Parameters
@@ -107,6 +108,8 @@ def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
     bank_rad : float, bank angle (rad); nonzero → steady coordinated turn
     dt_s : float, the FDM step (s)
     fg_check : bool, add the ``jsbsim.FGLinearization`` cross-check (JSBSim only)
+    aircraft : str, the type (:data:`aircraft.jet_types.SUPPORTED_MODELS`, case-insensitive): the
+        analytic side loads ``data/aircraft/<type lower case>.toml``, JSBSim builds that model
 
     Returns
     -------
@@ -130,7 +133,12 @@ def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
         raise UsageError(f"--bank {bank_rad * RAD_TO_DEG!r} deg: expected |bank| < 80 deg")
     V = np.asarray(speeds_mps, dtype=float)
     n = V.size
-    fdm = make_fdm(fdm_kind, n, dt_s, scale)
+    try:
+        jt = jet_type(aircraft)
+    except ValueError as exc:
+        raise UsageError(f"--aircraft {aircraft!r}: {exc}") from None
+    options = {} if jt.model == "A4" else {"aircraft": jt.name if fdm_kind == "analytic" else jt.model}
+    fdm = make_fdm(fdm_kind, n, dt_s, scale, **options)
     U0 = fdm.reset(V, altitude_m, 0.0, 0.0, 0.0, phi_rad=bank_rad if bank_rad else None)
     X0 = fdm.state()
     fg = [fg_linearization(fdm, i) for i in range(n)] if fg_check and fdm_kind == "jsbsim" else None
@@ -141,10 +149,10 @@ def analyse(fdm_kind: str, speeds_mps, altitude_m: float, scale: float,
         try:
             modes = modes_of(lin.A[i])
         except ModeIdentificationError as exc:
-            raise ModeIdentificationError(f"{fdm_kind} A4 at V = {V[i]:g} m/s, h = {altitude_m:g} m, "
+            raise ModeIdentificationError(f"{fdm_kind} {jt.model} at V = {V[i]:g} m/s, h = {altitude_m:g} m, "
                                           f"k = {scale:g}: {exc}") from None
         res = {
-            "fdm": fdm_kind, "aero_scale": scale, "bank_rad": float(bank_rad),
+            "fdm": fdm_kind, "aircraft": jt.model, "aero_scale": scale, "bank_rad": float(bank_rad),
             "trim": {"speed_mps": float(V[i]), "altitude_m": altitude_m,
                      "alpha_rad": float(X0[i, S.alpha]), "theta_rad": float(X0[i, S.theta]),
                      "throttle": float(U0[i, C.throttle]),
@@ -172,19 +180,29 @@ TARGET_THROTTLE = 0.03
 TARGET_WN_REL = 0.15
 
 
-def compare_backends(speeds_mps=CROSS_VALIDATION_SPEEDS_MPS, scales=CROSS_VALIDATION_SCALES,
-                     altitude_m: float = CROSS_VALIDATION_ALTITUDE_M) -> list[dict]:
-    """Trim and modes of the analytic and the JSBSim A4, one row per (scale, speed).
+def compare_backends(speeds_mps=None, scales=CROSS_VALIDATION_SCALES,
+                     altitude_m: float | None = None, aircraft: str = "A4") -> list[dict]:
+    """Trim and modes of the analytic and the JSBSim model of a type (default the A4), one row
+    per (scale, speed); speeds and altitude default to the type's trim condition
+    (:class:`aircraft.jet_types.JetType`; the A4's are :data:`CROSS_VALIDATION_SPEEDS_MPS` at
+    :data:`CROSS_VALIDATION_ALTITUDE_M`).
 
     Each row: ``scale``, ``speed_mps``, ``altitude_m``; per quantity ``<q>_analytic``,
     ``<q>_jsbsim`` and the difference ``d_<q>`` (analytic − JSBSim) for ``alpha_rad``,
     ``elevator_rad``, ``throttle``; per mode ``<mode>_wn_*``, ``<mode>_zeta_*`` and
     ``<mode>_wn_rel`` = |Δωn| / ωn(JSBSim); ``pass`` = all four issue targets met.
     """
+    jt = jet_type(aircraft)
+    if jt.model == "A4":
+        speeds_mps = CROSS_VALIDATION_SPEEDS_MPS if speeds_mps is None else speeds_mps
+        altitude_m = CROSS_VALIDATION_ALTITUDE_M if altitude_m is None else altitude_m
+    else:
+        speeds_mps = jt.trim_speeds_mps if speeds_mps is None else speeds_mps
+        altitude_m = jt.trim_altitude_m if altitude_m is None else altitude_m
     rows = []
     for k in scales:
-        ana = analyse("analytic", speeds_mps, altitude_m, k)
-        jsb = analyse("jsbsim", speeds_mps, altitude_m, k, fg_check=False)
+        ana = analyse("analytic", speeds_mps, altitude_m, k, aircraft=jt.model)
+        jsb = analyse("jsbsim", speeds_mps, altitude_m, k, fg_check=False, aircraft=jt.model)
         for a, j in zip(ana, jsb):
             row = {"scale": float(k), "speed_mps": a["trim"]["speed_mps"], "altitude_m": float(altitude_m)}
             for q in ("alpha_rad", "elevator_rad", "throttle"):
@@ -209,7 +227,8 @@ def compare_backends(speeds_mps=CROSS_VALIDATION_SPEEDS_MPS, scales=CROSS_VALIDA
 def format_table(res: dict) -> str:
     """Human-readable trim and mode table of one :func:`analyse` result."""
     t = res["trim"]
-    lines = [f"{res['fdm']} A4, V = {t['speed_mps']:g} m/s, h = {t['altitude_m']:g} m, "
+    lines = [f"{res['fdm']} {res.get('aircraft', 'A4')}, V = {t['speed_mps']:g} m/s, "
+             f"h = {t['altitude_m']:g} m, "
              f"bank = {res['bank_rad'] * RAD_TO_DEG:g} deg, aero scale k = {res['aero_scale']:g}",
              f"  trim: throttle {t['throttle']:.4f}  alpha {t['alpha_rad'] * RAD_TO_DEG:.3f} deg  "
              f"elevator {t['elevator_rad']:+.5f} rad  aileron {t['aileron_rad']:+.5f} rad  "

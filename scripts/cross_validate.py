@@ -1,11 +1,15 @@
-"""Cross-validation of the analytic A4 against the JSBSim A4 (docs/results.md "Cross-validation").
+"""Cross-validation of the analytic model against the JSBSim model of a type (docs/results.md
+"Cross-validation", docs/aircraft.md).
 
-Trims and linearises both backends at 130, 150, 170 m/s, 3000 m, aero scale 1.0 and 1.5
-(:func:`aircraft.trim.compare_backends`), writes ``data/cross_validation.csv`` (atomically)
-and prints a Markdown table for docs/results.md. Targets: α within 0.3°, elevator within
-0.005 rad, throttle within 0.03, every mode's ωn within 15 %.
+Trims and linearises both backends at the type's three trim speeds and altitude (the A4: 130,
+150, 170 m/s, 3000 m), aero scale 1.0 and 1.5 (:func:`aircraft.trim.compare_backends`), writes
+the CSV (atomically; the A4's ``data/cross_validation.csv``, another type's
+``data/cross_validation_<model lower case>.csv``) and prints a Markdown table for the docs.
+Targets: α within 0.3°, elevator within 0.005 rad, throttle within 0.03, every mode's ωn
+within 15 %.
 
-Usage: ``python scripts/cross_validate.py [--csv PATH]``; exit status 1 if a target is missed.
+Usage: ``python scripts/cross_validate.py [--model A4|T38|F4N|F80C] [--csv PATH]``; exit status
+1 if a target is missed.
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from aircraft.jet_types import SUPPORTED_MODELS, jet_type
 from aircraft.linearize import MODE_NAMES
 from aircraft.trim import (
     TARGET_ALPHA_RAD,
@@ -26,7 +31,14 @@ from aircraft.trim import (
 from simbase.files import atomic_write
 from simbase.units import RAD_TO_DEG
 
-DEFAULT_CSV = Path(__file__).resolve().parents[1] / "data" / "cross_validation.csv"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+DEFAULT_CSV = DATA_DIR / "cross_validation.csv"  # the A4's (the paper's aircraft)
+
+
+def default_csv(model: str) -> Path:
+    """The CSV of a type: :data:`DEFAULT_CSV` for the A4, ``cross_validation_<model>.csv`` else."""
+    name = jet_type(model).model
+    return DEFAULT_CSV if name == "A4" else DATA_DIR / f"cross_validation_{name.lower()}.csv"
 CSV_FLOAT_FORMAT = "%.6g"  # fixed format: identical inputs give a byte-identical CSV
 
 
@@ -36,9 +48,9 @@ def write_csv(df: pd.DataFrame, path: Path) -> None:
                                              lineterminator="\n"))
 
 
-def markdown(df: pd.DataFrame) -> str:
+def markdown(df: pd.DataFrame, model: str = "A4") -> str:
     """Two Markdown tables: trim (analytic / JSBSim / difference) and modes (ωn, ζ)."""
-    lines = [f"Trim, analytic vs JSBSim A4 at {df['altitude_m'].iloc[0]:g} m "
+    lines = [f"Trim, analytic vs JSBSim {model} at {df['altitude_m'].iloc[0]:g} m "
              f"(targets: |Δα| ≤ {TARGET_ALPHA_RAD * RAD_TO_DEG:.1f}°, |Δδe| ≤ {TARGET_ELEVATOR_RAD} rad, "
              f"|Δthrottle| ≤ {TARGET_THROTTLE}, |Δωn|/ωn ≤ {TARGET_WN_REL:.0%})", "",
              "| k | V (m/s) | α ana / JSB (deg) | Δα (deg) | δe ana / JSB (rad) | Δδe (rad) "
@@ -64,12 +76,20 @@ def markdown(df: pd.DataFrame) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--csv", type=Path, default=DEFAULT_CSV, help="output CSV path")
+    ap.add_argument("--model", default="A4", help=f"aircraft type, one of {list(SUPPORTED_MODELS)}")
+    ap.add_argument("--csv", type=Path, default=None,
+                    help="output CSV path (default data/cross_validation[_<model>].csv)")
     args = ap.parse_args(argv)
-    df = pd.DataFrame(compare_backends())
-    write_csv(df, args.csv)
-    print(markdown(df))
-    print(f"\nwrote {args.csv}")
+    try:
+        model = jet_type(args.model).model
+    except ValueError as exc:
+        print(f"cross_validate: error: {exc}", file=sys.stderr)
+        return 2
+    csv = args.csv if args.csv is not None else default_csv(model)
+    df = pd.DataFrame(compare_backends(aircraft=model))
+    write_csv(df, csv)
+    print(markdown(df, model))
+    print(f"\nwrote {csv}")
     return 0 if bool(df["pass"].all()) else 1
 
 

@@ -27,6 +27,7 @@ from conftest import call_kernel, rows
 
 P = load_aircraft()
 P_IXZ = dataclasses.replace(P, Ixz_kgm2=1500.0)  # the A4 has Ixz = 0: exercise c2, c4, c6 too
+P_T38 = load_aircraft("t38")  # the optional Cl_beta_alpha term (docs/aircraft.md)
 DT = 1.0 / 120.0
 SCALES = [1.0, 1.5, {"drag": 1.2, "side": 0.9, "lift": 0.8, "roll": 1.1, "pitch": 1.7, "yaw": 1.3}]
 RTOL = 1e-12
@@ -81,7 +82,7 @@ def assert_rel(got, ref, rtol=RTOL):
     assert np.all(err <= bound), f"at {worst}: got {got[worst]!r}, ref {ref[worst]!r}"
 
 
-@pytest.mark.parametrize("params", [P, P_IXZ], ids=["a4", "a4_ixz"])
+@pytest.mark.parametrize("params", [P, P_IXZ, P_T38], ids=["a4", "a4_ixz", "t38"])
 @pytest.mark.parametrize("scale", SCALES, ids=["k1", "k1.5", "k_axes"])
 def test_derivative_equals_numpy_eq1(params, scale):
     X, T, u, w1, md = envelope_samples(np.random.default_rng(10), 250)

@@ -78,8 +78,19 @@ def test_identify_modes_through_the_12_state_layout():
 def test_identify_modes_rejects_unclassical_pattern():
     with pytest.raises(ModeIdentificationError, match="lateral"):
         identify_modes([-1 + 2j, -1 - 2j, -0.1 + 0.2j, -0.1 - 0.2j], [-1.0, -2.0, -3.0, -4.0])
-    with pytest.raises(ModeIdentificationError, match="longitudinal"):
-        identify_modes([-1.0, -2.0, -0.1 + 0.2j, -0.1 - 0.2j], [-1.0, -0.5 + 2j, -0.5 - 2j, -0.01])
+    with pytest.raises(ModeIdentificationError, match="longitudinal"):  # real poles slower than the pair
+        identify_modes([-0.01, -0.02, -1 + 2j, -1 - 2j], [-1.0, -0.5 + 2j, -0.5 - 2j, -0.01])
+    with pytest.raises(ModeIdentificationError, match="longitudinal"):  # an unstable real pole
+        identify_modes([1.0, -2.0, -0.1 + 0.2j, -0.1 - 0.2j], [-1.0, -0.5 + 2j, -0.5 - 2j, -0.01])
+
+
+def test_overdamped_short_period_is_the_second_order_of_its_two_real_poles():
+    """Two stable real poles faster than the phugoid pair (the F4N at 3000 m, docs/aircraft.md):
+    (s + 1)(s + 2) = s² + 3s + 2, so ωn = √2 and ζ = 3 / (2√2) > 1; the slower pole is kept."""
+    m = identify_modes([-1.0, -2.0, -0.1 + 0.2j, -0.1 - 0.2j], [-1.0, -0.5 + 2j, -0.5 - 2j, -0.01])
+    sp = m["short_period"]
+    assert sp.wn_rad_s == pytest.approx(np.sqrt(2.0)) and sp.zeta == pytest.approx(3.0 / (2.0 * np.sqrt(2.0)))
+    assert sp.eigenvalue == -1.0 and m["phugoid"].eigenvalue == pytest.approx(-0.1 + 0.2j)
 
 
 def _direct_jacobian(fleet, X0, U0, shrink=3.0):

@@ -1,0 +1,150 @@
+"""The fixed-wing jets of the jsbsim wheel the project flies, and what it needs to know of each.
+
+One :class:`JetType` per JSBSim model (``jsbsim.get_default_root_dir()/aircraft/<model>``):
+the three trim speeds and the altitude the analytic data are read at
+(:mod:`aircraft.extract`), the speed and altitude grid of the thrust map (the type's
+``[envelope]``), the surface travel the direct channels of :mod:`aircraft.jsbsim_model`
+clip to, and how the stock model's aerodynamics read the surfaces. docs/aircraft.md
+explains every value; nothing here imports jsbsim.
+
+Choices, per type (docs/aircraft.md "Per-type envelope"):
+
+- the trim speeds are three speeds 20 m/s apart in the middle of the type's subsonic
+  cruise, chosen so that the stock model trims at each with the throttle between idle and
+  military power (no afterburner) and α below 10°; the A4 keeps the paper's 130/150/170 m/s;
+- every type is read at 3000 m (the paper's altitude), so a mixed fleet shares one altitude;
+- the thrust map spans the trim speeds ± 40 m/s and 3000 ± 1000 m (the A4's spans ± 40 m/s
+  and ± 1000 m too): the ``[envelope]`` of the data.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from aircraft.params import SurfaceLimits
+
+__all__ = ["JetType", "JET_TYPES", "SUPPORTED_MODELS", "jet_type", "ENVELOPE_SPEED_MARGIN_MPS",
+           "ENVELOPE_ALT_MARGIN_M", "T38_RAD_PER_NORM", "SURFACE_RATE_RPS"]
+
+SURFACE_RATE_RPS = 1.0472  # project choice: 60 deg/s on all surfaces, every type (as the A4)
+ENVELOPE_SPEED_MARGIN_MPS = 40.0  # thrust map: trim speeds +- 40 m/s (the A4's 110..190 m/s)
+ENVELOPE_ALT_MARGIN_M = 1000.0  # thrust map: trim altitude +- 1000 m (the A4's 2000..4000 m)
+ENGINE_SPEED_STEP_MPS = 20.0  # thrust-map speed spacing (the A4's)
+ENGINE_ALT_STEP_M = 500.0  # thrust-map altitude spacing (the A4's)
+# The T38 file's aerodynamics read the surfaces only as normalised positions (-1..1, no
+# radian scale anywhere in the file). Choice: one norm unit = 20 deg = 0.349 rad on every
+# surface, so the direct channels take radians like every other type; the stock ranges in
+# norm (elevator -1..+0.583, aileron -1..+0.65 on the smaller side, rudder +-1) become the
+# radian limits below.
+T38_RAD_PER_NORM = 0.349
+
+
+def _grid(lo: float, hi: float, step: float) -> tuple[float, ...]:
+    n = int(round((hi - lo) / step))
+    return tuple(float(lo + k * step) for k in range(n + 1))
+
+
+@dataclass(frozen=True)
+class JetType:
+    """What the extraction and the JSBSim backend need to know about one JSBSim jet.
+
+    Attributes
+    ----------
+    model : JSBSim model name (folder and file name in the wheel's ``aircraft`` folder)
+    trim_speeds_mps : the three trim speeds of the extraction and the cross-validation
+    trim_altitude_m : their altitude
+    limits : surface travel (rad) and the actuator rate (rad/s) of the direct channels
+    surface_outputs : per surface (``elevator``, ``aileron``, ``rudder``), the properties the
+        stock FCS wrote and the aerodynamics read, each with the factor from the surface angle
+        in radians (1 for a ``*-pos-rad`` property, 1 / rad-per-norm for a ``*-pos-norm`` one,
+        negative for the right aileron where the stock file mirrors it)
+    fcs_systems : stock ``<system file=...>`` entries that hold the Pitch/Roll/Yaw channels
+        (removed from the copy); empty when they are ``<flight_control>`` channels
+    note : one line for the toml header and the docs about what stands between stick and
+        surfaces in the stock model
+    """
+
+    model: str
+    trim_speeds_mps: tuple[float, float, float]
+    trim_altitude_m: float
+    limits: SurfaceLimits
+    surface_outputs: dict[str, tuple[tuple[str, float], ...]] = field(default_factory=dict)
+    fcs_systems: tuple[str, ...] = ()
+    note: str = ""
+
+    @property
+    def name(self) -> str:
+        """The data file's name (``data/aircraft/<name>.toml``): the model in lower case."""
+        return self.model.lower()
+
+    @property
+    def engine_speeds_mps(self) -> tuple[float, ...]:
+        """Speed breakpoints of the thrust map (the envelope's speed range)."""
+        return _grid(self.trim_speeds_mps[0] - ENVELOPE_SPEED_MARGIN_MPS,
+                     self.trim_speeds_mps[-1] + ENVELOPE_SPEED_MARGIN_MPS, ENGINE_SPEED_STEP_MPS)
+
+    @property
+    def engine_altitudes_m(self) -> tuple[float, ...]:
+        """Altitude breakpoints of the thrust map (the envelope's altitude range)."""
+        return _grid(self.trim_altitude_m - ENVELOPE_ALT_MARGIN_M,
+                     self.trim_altitude_m + ENVELOPE_ALT_MARGIN_M, ENGINE_ALT_STEP_M)
+
+
+_RAD_OUTPUTS = {
+    "elevator": (("fcs/elevator-pos-rad", 1.0),),
+    "aileron": (("fcs/left-aileron-pos-rad", 1.0), ("fcs/right-aileron-pos-rad", 1.0)),
+    "rudder": (("fcs/rudder-pos-rad", 1.0),),
+}
+_K = 1.0 / T38_RAD_PER_NORM
+
+JET_TYPES: dict[str, JetType] = {
+    "A4": JetType(
+        model="A4", trim_speeds_mps=(130.0, 150.0, 170.0), trim_altitude_m=3000.0,
+        limits=SurfaceLimits(),  # A4 FCS aerosurface_scale ranges (aircraft.params defaults)
+        surface_outputs=_RAD_OUTPUTS,
+        note="stock FCS: mechanical channels and a small yaw damper, replaced by direct surface channels"),
+    "T38": JetType(
+        model="T38", trim_speeds_mps=(150.0, 170.0, 190.0), trim_altitude_m=3000.0,
+        # rounded to 1e-6 rad, as the data file writes them (both backends clip alike)
+        limits=SurfaceLimits(elevator_min_rad=round(-1.0 * T38_RAD_PER_NORM, 6),
+                             elevator_max_rad=round(0.583 * T38_RAD_PER_NORM, 6),
+                             aileron_max_rad=round(0.65 * T38_RAD_PER_NORM, 6),
+                             rudder_max_rad=round(1.0 * T38_RAD_PER_NORM, 6),
+                             surface_rate_rps=SURFACE_RATE_RPS),
+        surface_outputs={
+            "elevator": (("fcs/elevator-pos-norm", _K),),
+            "aileron": (("fcs/left-aileron-pos-norm", _K), ("fcs/right-aileron-pos-norm", -_K)),
+            "rudder": (("fcs/rudder-pos-norm", _K),),
+        },
+        note="stock FCS: Mach-scheduled stick feel and a yaw-rate damper on normalised surfaces, "
+             "replaced by direct surface channels in radians (1 norm = 0.349 rad)"),
+    "F4N": JetType(
+        model="F4N", trim_speeds_mps=(150.0, 170.0, 190.0), trim_altitude_m=3000.0,
+        limits=SurfaceLimits(elevator_min_rad=-0.35, elevator_max_rad=0.30, aileron_max_rad=0.35,
+                             rudder_max_rad=0.25, surface_rate_rps=SURFACE_RATE_RPS),
+        surface_outputs=_RAD_OUTPUTS,
+        fcs_systems=("FCS-pitch", "FCS-roll", "FCS-yaw"),
+        note="stock FCS: the wheel's FCS-pitch/roll/yaw systems (yaw damper), replaced by direct "
+             "surface channels"),
+    "F80C": JetType(
+        model="F80C", trim_speeds_mps=(120.0, 140.0, 160.0), trim_altitude_m=3000.0,
+        limits=SurfaceLimits(elevator_min_rad=-0.35, elevator_max_rad=0.35, aileron_max_rad=0.35,
+                             rudder_max_rad=0.35, surface_rate_rps=SURFACE_RATE_RPS),
+        surface_outputs=_RAD_OUTPUTS,
+        note="stock FCS: Mach-scheduled stick feel and a yaw-rate damper, replaced by direct "
+             "surface channels"),
+}
+SUPPORTED_MODELS: tuple[str, ...] = tuple(JET_TYPES)
+
+
+def jet_type(model: str) -> JetType:
+    """The :class:`JetType` of ``model`` (case-insensitive: ``"t38"`` is ``"T38"``).
+
+    Raises
+    ------
+    ValueError
+        The model is not one of :data:`SUPPORTED_MODELS`.
+    """
+    for key, jt in JET_TYPES.items():
+        if key.lower() == str(model).lower():
+            return jt
+    raise ValueError(f"unknown aircraft type {model!r}; supported: {list(SUPPORTED_MODELS)}")
