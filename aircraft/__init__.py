@@ -9,6 +9,9 @@ only these. They are imported on first use, so ``import aircraft`` is cheap.
 
 * backends: :func:`make_fdm`, :class:`FleetFDM`, :class:`IntervalFDM` (the optional one-call
   guidance interval, ``fly_interval``), :class:`FDMError`, :class:`TrimError`;
+* fleets of several types: :func:`make_flight` (the FDM, inner loop and injector of any mix
+  of types; one type: the ordinary objects), :class:`MixedFleet`, :class:`MixedInnerLoop`,
+  :class:`MixedInjector`;
 * the state layout: :class:`S`, :class:`C`, ``STATE_NAMES``, ``CONTROL_NAMES``,
   ``N_STATE``, ``N_CONTROL``, ``ATTITUDE``, ``RATES``, ``POSITION``, :func:`check_fleet_state`;
 * data: :func:`load_aircraft`, :func:`available_aircraft`, :class:`AircraftParams`;
@@ -24,6 +27,8 @@ from __future__ import annotations
 _WHERE = {
     "make_fdm": "aircraft.fdm", "FleetFDM": "aircraft.fdm", "FDMError": "aircraft.fdm",
     "TrimError": "aircraft.fdm", "IntervalFDM": "aircraft.fdm",
+    "make_flight": "aircraft.mixed_fleet", "MixedFleet": "aircraft.mixed_fleet",
+    "MixedInnerLoop": "aircraft.mixed_fleet", "MixedInjector": "aircraft.mixed_fleet",
     "S": "aircraft.state", "C": "aircraft.state", "STATE_NAMES": "aircraft.state",
     "CONTROL_NAMES": "aircraft.state",
     "N_STATE": "aircraft.state", "N_CONTROL": "aircraft.state", "ATTITUDE": "aircraft.state",

@@ -4,7 +4,7 @@ Usage::
 
     python -m aircraft.extract MODEL [--out PATH]
 
-``MODEL`` is one of :data:`aircraft.jet_types.SUPPORTED_MODELS` (A4, T38, F4N, F80C; case
+``MODEL`` is one of :data:`aircraft.jet_types.SUPPORTED_MODELS` (A4, T38, F4N, F80C, MD11; case
 does not matter). What it does, in JSBSim (docs/aircraft.md "Extraction"):
 
 1. trims the type (FGTrim FULL, gear up) at its three trim speeds and altitude
@@ -87,12 +87,53 @@ REPRESENTABLE_PROPERTIES = frozenset({
     "fcs/left-aileron-pos-norm", "fcs/right-aileron-pos-norm", "fcs/rudder-pos-norm",
     "fcs/mag-elevator-pos-rad",
 })
+# |β| (JSBSim's aero/mag-beta-rad): represented in the DRAG axis only, as the |β| drag term
+# CD_beta_abs; elsewhere only in a term that also reads a held-zero property (it vanishes).
+MAG_BETA_PROPERTY = "aero/mag-beta-rad"
+# Ground effect: helper functions of h/b (JSBSim's aero/h_b-mac-ft, height above ground over the
+# span). Far from the ground the table's last value holds; at the envelope's floor (>= 2000 m)
+# h/b is hundreds, far beyond any table's last breakpoint (about 1.2), so the helper is that
+# constant and the aerodynamic terms it multiplies are read with it (docs/aircraft.md).
+GROUND_EFFECT_PROPERTY = "aero/h_b-mac-ft"
 # Properties that are zero in clean cruise (flaps, speedbrake and gear retracted; the F4N's
 # boundary-layer control acts only with flaps): their terms vanish in the model's envelope.
 HELD_ZERO_PROPERTIES = frozenset({
     "fcs/flap-pos-deg", "fcs/flap-pos-norm", "fcs/speedbrake-pos-norm", "gear/gear-pos-norm",
-    "systems/BLC/active",
+    "systems/BLC/active", "fcs/spoiler-pos-norm",
 })
+
+
+def far_field_helpers(root: ET.Element, model: str = "") -> dict[str, tuple[str, float, float]]:
+    """The helper functions under ``<aerodynamics>`` that are constant in the model's envelope.
+
+    Each must be one table of one independent variable: the ground-effect height ratio
+    :data:`GROUND_EFFECT_PROPERTY` (constant = the table's last value, its far-field value,
+    valid above the last breakpoint) or a :data:`HELD_ZERO_PROPERTIES` property (constant = the
+    table's value at 0, the clean configuration). Returns ``name -> (input, constant, last
+    breakpoint)``.
+
+    Raises
+    ------
+    UnsupportedModel
+        A helper of any other form (e.g. the f22's ``aero_ref_pt_shift_x``).
+    """
+    out = {}
+    for fn in root.findall("aerodynamics/function"):
+        name = fn.get("name")
+        body = [c for c in fn if c.tag != "description"]
+        tab = body[0] if len(body) == 1 and body[0].tag == "table" else None
+        ivs = [(iv.text or "").strip() for iv in tab.findall("independentVar")] if tab is not None else []
+        data = tab.find("tableData") if tab is not None else None
+        if len(ivs) != 1 or data is None or ivs[0] not in {GROUND_EFFECT_PROPERTY} | HELD_ZERO_PROPERTIES:
+            raise UnsupportedModel(f"{model}: helper function {name} under <aerodynamics> is not a table "
+                                   f"of {GROUND_EFFECT_PROPERTY} or of a clean-configuration property; "
+                                   "not supported")
+        rows = np.array([float(v) for v in data.text.split()]).reshape(-1, 2)
+        if ivs[0] == GROUND_EFFECT_PROPERTY:
+            out[name] = (ivs[0], float(rows[-1, 1]), float(rows[-1, 0]))
+        else:
+            out[name] = (ivs[0], float(np.interp(0.0, rows[:, 0], rows[:, 1])), 0.0)
+    return out
 
 
 class UnsupportedModel(ValueError):
@@ -147,21 +188,23 @@ def check_supported(model: str) -> Path:
     if axes != set(AXES):
         raise UnsupportedModel(f"{model}: aerodynamic axes {sorted(axes)}; the pipeline needs the "
                                f"fixed-wing axes {list(AXES)}")
-    if root.find("aerodynamics/function") is not None:
-        raise UnsupportedModel(f"{model}: helper functions under <aerodynamics> "
-                               f"({root.find('aerodynamics/function').get('name')}); not supported")
+    helpers = far_field_helpers(root, model)
     for axis in root.findall("aerodynamics/axis"):
+        ax = axis.get("name", "").upper()
         for fn in axis.findall("function"):
-            for el in fn.iter():
-                if el.tag in ("property", "independentVar"):
-                    prop = (el.text or "").strip().lstrip("-")
-                    if prop not in REPRESENTABLE_PROPERTIES | HELD_ZERO_PROPERTIES:
-                        raise UnsupportedModel(
-                            f"{model}: aerodynamic function {fn.get('name')} reads {prop!r}, which the "
-                            "analytic form (aircraft.params.AeroDerivatives) does not represent")
-                    if prop == "aero/alphadot-rad_sec" and axis.get("name", "").upper() != "PITCH":
-                        raise UnsupportedModel(f"{model}: {fn.get('name')} reads alpha-dot outside the "
-                                               "pitch axis; the analytic form has only Cm_adot")
+            reads = {(el.text or "").strip().lstrip("-") for el in fn.iter()
+                     if el.tag in ("property", "independentVar")}
+            gated = bool(reads & HELD_ZERO_PROPERTIES)  # the term vanishes in clean cruise
+            for prop in sorted(reads):
+                if prop == MAG_BETA_PROPERTY and (ax == "DRAG" or gated):
+                    continue
+                if prop not in REPRESENTABLE_PROPERTIES | HELD_ZERO_PROPERTIES | set(helpers):
+                    raise UnsupportedModel(
+                        f"{model}: aerodynamic function {fn.get('name')} reads {prop!r}, which the "
+                        "analytic form (aircraft.params.AeroDerivatives) does not represent")
+                if prop == "aero/alphadot-rad_sec" and ax not in ("PITCH", "LIFT") and not gated:
+                    raise UnsupportedModel(f"{model}: {fn.get('name')} reads alpha-dot outside the "
+                                           "pitch and lift axes; the analytic form has only Cm_adot")
     if model not in JET_TYPES:
         raise UnsupportedModel(f"{model}: no trim speeds, altitude and surface limits (no JetType in "
                                f"aircraft/jet_types.py; supported: {list(SUPPORTED_MODELS)})")
@@ -197,7 +240,8 @@ def _beta_table_functions(xml_path: Path) -> list[str]:
     for ax in root.findall("aerodynamics/axis"):
         if ax.get("name", "").upper() == "DRAG":
             for fn in ax.findall("function"):
-                if any((iv.text or "").strip() == "aero/beta-rad" for iv in fn.iter("independentVar")):
+                if (any((iv.text or "").strip() == "aero/beta-rad" for iv in fn.iter("independentVar"))
+                        or any((el.text or "").strip() == MAG_BETA_PROPERTY for el in fn.iter("property"))):
                     out.append(fn.get("name"))
     return out
 
@@ -243,6 +287,10 @@ class Extractor:
         self.n2_props = (("propulsion/engine/n2",) if self.n_engines == 1 else
                          tuple(f"propulsion/engine[{i}]/n2" for i in range(self.n_engines)))
         self.alpha_dot_fns = set(_functions_reading(xml_path, "PITCH", "aero/alphadot-rad_sec"))
+        # CLα̇ (lift from α̇, the f15's): the analytic form has none; left out of every read (run_ic
+        # reports an α̇ from the accelerations), so CLα and the trims are read without it.
+        self.lift_alpha_dot_fns = set(_functions_reading(xml_path, "LIFT", "aero/alphadot-rad_sec"))
+        self.helpers = far_field_helpers(root, jt.model)
 
     # -- JSBSim instances ---------------------------------------------------------------
     def new_trimmed(self, V_mps: float, h_m: float):
@@ -267,6 +315,13 @@ class Extractor:
         fdm.run()
         fdm.do_trim(1)  # FULL
         return fdm
+
+    def check_helpers(self, fdm) -> None:
+        """Every far-field helper (:func:`far_field_helpers`) has its constant value in JSBSim."""
+        for name, (prop, const, _) in self.helpers.items():
+            if abs(fdm[name] - const) > 1e-9:
+                raise UnsupportedModel(f"{self.jt.model}: helper {name} = {fdm[name]!r} at {prop} = "
+                                       f"{fdm[prop]!r}; expected its far-field value {const!r}")
 
     def place(self, fdm, *args, **kwargs) -> None:
         """:func:`set_state`; on the direct-channel copy repeated until the surfaces settle (each
@@ -296,7 +351,7 @@ class Extractor:
         if self.stock:
             C = np.array([sum(fdm[f] for f in funcs[a] if not f.endswith("Cmadot")) / norm[a] for a in AXES])
         else:
-            skip = self.alpha_dot_fns
+            skip = self.alpha_dot_fns | self.lift_alpha_dot_fns
             C = np.array([sum(fdm[f] for f in funcs[a] if f not in skip) / norm[a] for a in AXES])
         x = np.array([
             fdm["aero/alpha-rad"], fdm["aero/beta-rad"],
@@ -318,6 +373,7 @@ class Extractor:
             "elevator": fdm[self.pos[0]], "throttle": fdm["fcs/throttle-cmd-norm[0]"],
             "thrust_n": self.thrust_lbs(fdm) * LBF_TO_N,
         }
+        self.check_helpers(fdm)
         fdm.suspend_integration()
         base_state = dict(V_mps=V_mps, h_m=h_m, alpha=trim["alpha"], beta=0.0, p=0.0, q=0.0, r=0.0,
                           theta=trim["theta"])
@@ -473,6 +529,17 @@ class Extractor:
         return out
 
 
+def _adot_coefficient(ex: Extractor, fdm, name: str, V_mps: float, h_m: float) -> float:
+    """An α̇ term's coefficient (per unit α̇ c̄/2V): its value after a pitch-rate kick over its inputs."""
+    trim = {"alpha": fdm["aero/alpha-rad"], "theta": fdm["attitude/theta-rad"]}
+    fdm.resume_integration()
+    ex.place(fdm, V_mps, h_m, trim["alpha"], 0.0, 0.0, 0.1, 0.0, trim["theta"])
+    for _ in range(6):
+        fdm.run()
+    return fdm[name] / (fdm["aero/qbar-psf"] * fdm["metrics/Sw-sqft"] * fdm["aero/ci2vel"]
+                        * fdm["aero/alphadot-rad_sec"])
+
+
 def _fmt(v) -> str:
     if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_fmt(x) for x in v) + "]"
@@ -517,6 +584,20 @@ def build(xml_path: Path, jt: JetType | None = None) -> tuple[str, dict]:
                    - (cm_de_0 + cm_de_m * t["base"]["mach"]) * t["base"]["x"][5] for t in per_trim])
 
     fdm = ex.new_trimmed(speeds[1], alt)
+    ex.check_helpers(fdm)
+    span_ft = fdm["metrics/bw-ft"]
+    for name, (prop, _const, last) in ex.helpers.items():
+        if prop == GROUND_EFFECT_PROPERTY:
+            # h/b at the envelope floor, less 10 m (33 ft) for the height of the reference point
+            floor = (min(ex.engine_speeds_alts()[1]) * M_TO_FT - 33.0) / span_ft
+            if floor <= last:
+                raise UnsupportedModel(f"{jt.model}: {name} is not at its far-field value at the envelope "
+                                       f"floor (h/b = {floor:.2f} <= {last:g})")
+    lift_adot = {}
+    for name in sorted(ex.lift_alpha_dot_fns):
+        fdm_n = ex.new_trimmed(speeds[1], alt)
+        fdm_n.suspend_integration()
+        lift_adot[name] = _adot_coefficient(ex, fdm_n, name, speeds[1], alt)
     cg = np.array([fdm["inertia/cg-x-in"], fdm["inertia/cg-y-in"], fdm["inertia/cg-z-in"]])
     rp = np.array([fdm["metrics/aero-rp-x-in"], fdm["metrics/aero-rp-y-in"], fdm["metrics/aero-rp-z-in"]])
     root = ET.parse(xml_path).getroot()
@@ -582,6 +663,8 @@ def build(xml_path: Path, jt: JetType | None = None) -> tuple[str, dict]:
         "thrust_offset_m": thr_off,
         "throttle_min": 0.0, "throttle_max": 1.0,
     }
+    if ex.helpers:
+        helper_note = ", ".join(f"{n.rsplit('/', 1)[-1]} = {c:g}" for n, (_, c, _) in ex.helpers.items())
     if ex.stock:
         header = [
             "# GENERATED by scripts/extract_a4_data.py -- do not edit by hand.",
@@ -597,6 +680,12 @@ def build(xml_path: Path, jt: JetType | None = None) -> tuple[str, dict]:
             "surfaces DRIVEN DIRECTLY:",
             f"# {jt.note}.",
         ]
+        if ex.helpers:
+            header.append(f"# Helper functions at their far-field / clean values (checked at every trim): "
+                          f"{helper_note}.")
+        for name, v in lift_adot.items():
+            header.append(f"# NOT REPRESENTED: {name} (lift from alpha-dot, CL_adot = {v:.4g} /rad), "
+                          "which the analytic form has no term for.")
     lines = [
         *header,
         f"# Derivatives: central differences at FGTrim FULL trims, {alt:.0f} m, "

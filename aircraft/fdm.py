@@ -183,7 +183,8 @@ def check_interval(fleet, inner_loop, injector, n_control, fdm_per_control) -> t
 
 
 def make_fdm(kind: str, n: int, dt_s: float, aero_scale: float | dict = 1.5,
-             origin_rad: tuple[float, float] | None = None, **options) -> FleetFDM:
+             origin_rad: tuple[float, float] | None = None, aircraft: str | None = None,
+             **options) -> FleetFDM:
     """Build a fleet FDM backend by name: ``"analytic"`` or ``"jsbsim"``.
 
     Parameters
@@ -199,7 +200,18 @@ def make_fdm(kind: str, n: int, dt_s: float, aero_scale: float | dict = 1.5,
     origin_rad : (lat0, lon0), optional
         Geodetic origin of the local frame (rad). Only JSBSim flies on the globe; the analytic
         model is flat and needs none. Default: the backend's.
+    aircraft : str, optional
+        The one type of the whole fleet, its data-file name in any case (``"a4"``, ``"t38"``):
+        the analytic model of ``data/aircraft/<name>.toml``, or the JSBSim model of that name
+        (``"T38"``). Default: the backend's (the A4). A fleet of several types:
+        :func:`aircraft.mixed_fleet.make_flight`.
+    **options
+        The backend's own constructor arguments (``method``, ``native_turbulence``, ...).
     """
+    if aircraft is not None:
+        if not isinstance(aircraft, str):
+            raise ValueError(f"make_fdm aircraft = {aircraft!r}; expected a type name such as 'a4'")
+        options["aircraft"] = aircraft.lower() if kind == "analytic" else aircraft
     if kind == "analytic":
         from aircraft.analytic_fdm import AnalyticFleet
 

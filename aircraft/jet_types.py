@@ -132,6 +132,12 @@ JET_TYPES: dict[str, JetType] = {
         surface_outputs=_RAD_OUTPUTS,
         note="stock FCS: Mach-scheduled stick feel and a yaw-rate damper, replaced by direct "
              "surface channels"),
+    "MD11": JetType(
+        model="MD11", trim_speeds_mps=(120.0, 140.0, 160.0), trim_altitude_m=3000.0,
+        limits=SurfaceLimits(elevator_min_rad=-0.35, elevator_max_rad=0.30, aileron_max_rad=0.35,
+                             rudder_max_rad=0.35, surface_rate_rps=SURFACE_RATE_RPS),
+        surface_outputs=_RAD_OUTPUTS,
+        note="stock FCS: mechanical channels and a yaw damper, replaced by direct surface channels"),
 }
 SUPPORTED_MODELS: tuple[str, ...] = tuple(JET_TYPES)
 

@@ -7,7 +7,8 @@ ways (measured facts in docs/jsbsim.md §2-3; the other types in docs/aircraft.m
 (a) every ``<function>`` directly under ``<aerodynamics><axis>`` is multiplied by a runtime
     property ``aero/scale/<axis>`` (default 1), so C_act = k · C_nom holds per axis; the
     induced-drag term, which reads ``aero/cl-squared`` computed from the already scaled
-    lift, is divided by ``(aero/scale/lift)²`` so it too is exactly k_drag × nominal;
+    lift, is divided by ``(aero/scale/lift)²`` so it too is exactly k_drag × nominal (a
+    ``CDi`` that does not read ``aero/cl-squared``, the f15's table in α, is scaled as any other);
 (b) the stock Pitch, Roll and Yaw channels are replaced by direct channels: the surface
     angle is ``fcs/<surface>-cmd-rad`` plus the (kept, so that FGTrim works) scaled norm
     path, clipped to the travel limits, through a rate-limited ``<actuator>``;
@@ -199,7 +200,8 @@ def _scale_aerodynamics(root: ET.Element, src: Path) -> None:
             fn.remove(op)
             wrap = _sub(fn, "product")
             _sub(wrap, "property", SCALE_PROPERTY[axis.lower()])
-            if fn.get("name") == INDUCED_DRAG_FUNCTION:
+            reads_cl2 = any((el.text or "").strip() == "aero/cl-squared" for el in op.iter("property"))
+            if fn.get("name") == INDUCED_DRAG_FUNCTION and reads_cl2:
                 # cl-squared is built from the scaled lift (k_lift² × nominal): divide it out
                 # so the induced drag is exactly k_drag × its nominal value (docs/jsbsim.md §3).
                 q = _sub(wrap, "quotient")

@@ -33,12 +33,17 @@ from simbase.units import DEG_TO_RAD, RAD_TO_DEG
 
 __all__ = [
     "REMOVAL_EVENTS", "MAX_RATE_HZ", "MODEL_NAME", "COLORS", "OBJECT_ID_BASE", "decimate_indices",
-    "acmi_text", "write_acmi",
+    "acmi_text", "write_acmi", "TACVIEW_NAMES", "tacview_names",
 ]
 
 REMOVAL_EVENTS = ("Destroyed", "LeftArea")  # the ACMI events that end an object here
 MAX_RATE_HZ = 10.0  # Tacview interpolates between frames; 10 Hz keeps files small
 MODEL_NAME = "A-4"  # Tacview's 3-D model name for the JSBSim A4 (Tacview "Name" property)
+# Tacview's model name of each type (data/aircraft/<type>.toml); another type is shown by its name in
+# upper case. Tacview matches a Name against its own database of 3-D models by designation.
+TACVIEW_NAMES: dict[str, str] = {"a4": "A-4", "t38": "T-38", "f4n": "F-4", "f80c": "F-80", "md11": "MD-11",
+                                 "737": "B737", "a320": "A320", "global5000": "Global 5000",
+                                 "fokker100": "Fokker 100", "787-8": "B787", "b747": "B747"}
 COLORS: tuple[str, ...] = ("Blue", "Red", "Green", "Orange", "Violet", "Cyan", "Yellow", "Grey")
 OBJECT_ID_BASE = 0x101  # object ids are hexadecimal in ACMI; aircraft i gets BASE + i - 1
 # Decimals: 1e-7 deg of latitude is 1.1 cm; 1e-5 deg of angle; 1 mm of altitude.
@@ -68,9 +73,14 @@ def decimate_indices(t_s: np.ndarray, max_rate_hz: float = MAX_RATE_HZ) -> np.nd
     return np.asarray(keep, dtype=np.intp)
 
 
+def tacview_names(models: Sequence[str]) -> list[str]:
+    """Tacview's model name (:data:`TACVIEW_NAMES`) of each aircraft's type, in aircraft order."""
+    return [TACVIEW_NAMES.get(str(m).lower(), str(m).upper()) for m in models]
+
+
 def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Sequence[str] | None = None,
               reference_time: str = "2026-01-01T00:00:00Z", *, max_rate_hz: float = MAX_RATE_HZ,
-              title: str = "Collaborative assembly", model_name: str = MODEL_NAME,
+              title: str = "Collaborative assembly", model_name: str | Sequence[str] = MODEL_NAME,
               removals: Mapping[int, tuple[float, str]] | None = None) -> str:
     """The ACMI 2.2 text of a flight; see :func:`write_acmi` for the parameters."""
     t = np.asarray(t_s, dtype=float)
@@ -96,7 +106,10 @@ def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Seque
     names = [f"U{i + 1}" for i in range(n)] if names is None else [str(s) for s in names]
     if len(names) != n:
         raise ValueError(f"write_acmi names: {len(names)} names for {n} aircraft")
-    for s in names + [title, model_name]:
+    models = [model_name] * n if isinstance(model_name, str) else [str(m) for m in model_name]
+    if len(models) != n:
+        raise ValueError(f"write_acmi model_name: {len(models)} names for {n} aircraft")
+    for s in names + [title] + models:
         if any(ch in s for ch in ",\n"):
             raise ValueError(f"write_acmi: name {s!r} may not contain a comma or newline")
     frame = LocalFrame(float(origin_lat_deg) * DEG_TO_RAD, float(origin_lon_deg) * DEG_TO_RAD)
@@ -125,7 +138,7 @@ def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Seque
     ids = [f"{OBJECT_ID_BASE + i:x}" for i in range(n)]
     a, b, c = _LONLAT_DECIMALS, _ALT_DECIMALS, _ANGLE_DECIMALS
     fmt = f"%s,T=%.{a}f|%.{a}f|%.{b}f|%.{c}f|%.{c}f|%.{c}f"
-    first = [f",Name={model_name},Type=Air+FixedWing,Pilot={names[i]},Color={COLORS[i % len(COLORS)]}"
+    first = [f",Name={models[i]},Type=Air+FixedWing,Pilot={names[i]},Color={COLORS[i % len(COLORS)]}"
              for i in range(n)]
     ended = np.zeros(n, dtype=bool)
     for k in range(tk.size):
@@ -145,7 +158,7 @@ def acmi_text(t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Seque
 
 def write_acmi(path, t_s, X, origin_lat_deg: float, origin_lon_deg: float, names: Sequence[str] | None = None,
                reference_time: str = "2026-01-01T00:00:00Z", *, max_rate_hz: float = MAX_RATE_HZ,
-               title: str = "Collaborative assembly", model_name: str = MODEL_NAME,
+               title: str = "Collaborative assembly", model_name: str | Sequence[str] = MODEL_NAME,
                removals: Mapping[int, tuple[float, str]] | None = None) -> Path:
     """Write a flight as a Tacview ACMI 2.2 text file, atomically.
 
@@ -168,8 +181,9 @@ def write_acmi(path, t_s, X, origin_lat_deg: float, origin_lon_deg: float, names
         Frames are decimated to at most this rate (plus the last sample).
     title : str
         The flight's title (Tacview's ``Title`` property).
-    model_name : str
-        The aircraft model every object is shown as (Tacview's ``Name`` property).
+    model_name : str or sequence of N str
+        The aircraft model every object is shown as (Tacview's ``Name`` property), one for all
+        or one per aircraft (a mixed fleet: :func:`tacview_names`).
     removals : {aircraft index (0-based): (t_s, "Destroyed" | "LeftArea")}, optional
         Aircraft that leave the flight at t_s (their states may be NaN from then on): the event
         and the removal line at the first frame at or after t_s, no position afterwards.

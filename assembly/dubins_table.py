@@ -55,7 +55,7 @@ class DubinsTable:
     loops : (N, M) int array, whole turns added to the first arc for the climb
     length_m : (N, M) float array, total length (m), ``sum(segments_m)`` in plan_path's order
     starts_m : (N, 3), start_heading_rad : (N,), goals_m : (M, 3), goal_heading_rad : (M,)
-    radius_m : float
+    radius_m : float, or (N,) one per start (a mixed fleet: docs/model.md §8.4)
     """
 
     word: np.ndarray
@@ -66,14 +66,14 @@ class DubinsTable:
     start_heading_rad: np.ndarray
     goals_m: np.ndarray
     goal_heading_rad: np.ndarray
-    radius_m: float
+    radius_m: float | np.ndarray
 
     def path(self, i: int, k: int) -> DubinsPath:
         """The :class:`DubinsPath` from start i to goal k (0-based), as ``plan_path`` builds it."""
         s = self.segments_m[i, k]
         start = (float(self.starts_m[i, 0]), float(self.starts_m[i, 1]), float(self.start_heading_rad[i]))
-        return DubinsPath(start, WORDS[int(self.word[i, k])], (float(s[0]), float(s[1]), float(s[2])),
-                          self.radius_m,
+        r = float(self.radius_m[i]) if np.ndim(self.radius_m) else self.radius_m
+        return DubinsPath(start, WORDS[int(self.word[i, k])], (float(s[0]), float(s[1]), float(s[2])), r,
                           float(self.starts_m[i, 2]), float(self.goals_m[k, 2]), int(self.loops[i, k]))
 
 
@@ -88,9 +88,15 @@ def _check(starts_m, start_heading_rad, goals_m, goal_heading_rad, radius_m, max
     for name, v in (("start_heading_rad", ha), ("goal_heading_rad", hb)):
         if not np.all(np.isfinite(v)):
             raise ValueError(f"{name}: NaN/inf; expected finite headings in radians")
-    r = float(radius_m)
-    if not math.isfinite(r) or r <= 0.0:
-        raise ValueError(f"radius_m = {radius_m!r}; expected a finite turning radius > 0 m")
+    if np.ndim(radius_m):
+        r = np.asarray(radius_m, dtype=float)
+        if r.shape != (a.shape[0],) or not np.all(np.isfinite(r) & (r > 0.0)):
+            raise ValueError(f"radius_m: shape {r.shape} {r.tolist()[:6]}; expected one finite radius > 0 m "
+                             f"or {a.shape[0]}, one per start")
+    else:
+        r = float(radius_m)
+        if not math.isfinite(r) or r <= 0.0:
+            raise ValueError(f"radius_m = {radius_m!r}; expected a finite turning radius > 0 m")
     g = float(max_climb_angle_rad)
     if not math.isfinite(g) or not 0.0 < g < math.pi / 2:
         raise ValueError(f"max_climb_angle_rad = {max_climb_angle_rad!r}; expected an angle in (0, pi/2)")
@@ -107,7 +113,7 @@ def dubins_table(starts_m, start_heading_rad, goals_m, goal_heading_rad, radius_
     start_heading_rad : (N,) array or float, start headings
     goals_m : (M, 3) array, goal positions, m
     goal_heading_rad : (M,) array or float, arrival headings (the formation heading)
-    radius_m : float, turning radius, > 0
+    radius_m : float, turning radius, > 0; or (N,), one per start (each start's rows planned at its own)
     max_climb_angle_rad : float, flight-path angle bound in (0, pi/2); whole turns are added
         to the first arc when the planar path is too short for the climb (as ``plan_path``)
     method : "numba" (bit-identical to ``plan_path``) or "numpy" (round-off level)
@@ -118,6 +124,23 @@ def dubins_table(starts_m, start_heading_rad, goals_m, goal_heading_rad, radius_
     """
     a, ha, b, hb, r, g = _check(starts_m, start_heading_rad, goals_m, goal_heading_rad, radius_m,
                                 max_climb_angle_rad)
+    if np.ndim(r):  # a radius per start (a mixed fleet): the rows of each radius as one table
+        if method not in ("numba", "numpy"):
+            raise ValueError(f"method = {method!r}; expected 'numba' or 'numpy'")
+        n = a.shape[0]
+        out = None
+        for radius in np.unique(r):
+            rows = np.flatnonzero(r == radius)
+            t = dubins_table(a[rows], ha[rows], b, hb, float(radius), g, method=method)
+            parts = (t.word, t.segments_m, t.loops, t.length_m)
+            if out is None:
+                out = [np.empty((n,) + p.shape[1:], dtype=p.dtype) for p in parts]
+            for o, p in zip(out, parts):
+                o[rows] = p
+        word, seg, loops, length = out
+        r = r.copy()
+        r.setflags(write=False)
+        return DubinsTable(word, seg, loops, length, a, ha, b, hb, r)
     if method == "numba":
         dx, dy = centre_differences_kernel(a, ha, b, hb, r)
         d = np.fromiter(map(math.hypot, dx.ravel().tolist(), dy.ravel().tolist()), dtype=float,
@@ -302,7 +325,9 @@ def dubins_table_kernel(a, ha, b, hb, r, g, dx, dy, d):
                                     dx[i, k, c], dy[i, k, c], d[i, k, c], cur):
                     continue
                 if not have or 0.0 + cur[0] + cur[1] + cur[2] < 0.0 + best[0] + best[1] + best[2] - _TIE_M:
-                    best[:] = cur
+                    best[0] = cur[0]  # not best[:] = cur: numba's slice assignment compiles its error
+                    best[1] = cur[1]  # messages' string code, a quarter of this kernel's compile time
+                    best[2] = cur[2]
                     bw = w
                     have = True
             total = 0.0 + best[0] + best[1] + best[2]

@@ -365,10 +365,11 @@ class FleetGuidance:
         self.V_max = scenario.speeds.V_max_mps
         if gd.speed_limits == "formation":
             self.V_lo, self.V_hi = self.V_min, self.V_max
-        else:  # "aircraft": only the aircraft data's envelope bounds the blended speed
+        else:  # "aircraft": only the aircraft data's envelope (a mixed fleet's common one) bounds it
             from aircraft import load_aircraft
+            from assembly.scenario import common_envelope
 
-            self.V_lo, self.V_hi = load_aircraft(scenario.aircraft.model).envelope.speed_range_mps
+            self.V_lo, self.V_hi = common_envelope(load_aircraft(m).envelope for m in scenario.aircraft.types)
         # the STANDBY law's speed, heading and altitude: rows of one (3, N) array (the fused step reads it)
         self._standby = np.stack([np.asarray(scenario.aircraft.speed_mps, dtype=float),
                                   np.asarray(scenario.aircraft.yaw_rad, dtype=float),

@@ -53,7 +53,6 @@ import numpy as np
 
 from aircraft import S, load_aircraft
 from assembly import apf, topology
-from assembly.dubins import planning_radius_m
 from assembly.faults import MIN_SURVIVORS
 from assembly.graphs import bypass_repair
 from assembly.ground_station import GroundStation
@@ -139,12 +138,13 @@ class LossResponse:
         self._radio_hold = np.zeros(n, dtype=bool)  # holding the last commands (radio failure)
         self._last_cmd = np.full((n, 4), np.nan)
         self._remaining = None
-        env = load_aircraft(sc.aircraft.model).envelope
+        envelopes = [load_aircraft(m).envelope for m in sc.aircraft.types]
         self.glide_speed_mps = (
             sc.speeds.V_min_mps if self.p.glide_speed_mps is None else self.p.glide_speed_mps
         )
         self.exit_altitude_m = (
-            env.altitude_range_m[0] if self.p.exit_altitude_m is None else self.p.exit_altitude_m
+            max(e.altitude_range_m[0] for e in envelopes) if self.p.exit_altitude_m is None
+            else self.p.exit_altitude_m
         )
         self.assignment = None  # each aircraft's point once allocated (re-allocations included)
 
@@ -438,7 +438,8 @@ class LossResponse:
         )
         pts = np.array([g.points_m[i] for i in E])
         ids = self.assignment[E]
-        radius = planning_radius_m(sc.dubins.bank_limit_rad, sc.dubins.planning_speed_mps)
+        radius = sc.planning_radii_m()
+        radius = radius[E] if np.ndim(radius) else radius  # the survivors' own, in a mixed fleet
         d = reallocate_en_route(
             E,
             X[E][:, [S.x, S.y, S.h]],

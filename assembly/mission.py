@@ -57,7 +57,6 @@ from aircraft import (
 from assembly import apf, consensus, topology
 from assembly.allocation import allocate
 from assembly.comms import Network
-from assembly.dubins import planning_radius_m
 from assembly.formation import assembly_points
 from assembly.ground_station import GroundStation
 from assembly.guidance import FleetGuidance
@@ -67,7 +66,7 @@ from assembly.onboard.law import PAPER_LAW, LawError
 from assembly.phases import Phase
 from assembly.recorder import GrowingArray, Recorder
 from assembly.relay import TableRelay
-from assembly.scenario import MAX_DURATION_S, Scenario
+from assembly.scenario import MAX_DURATION_S, Scenario, common_envelope
 from assembly.sensors import NAVIGATION_STREAM, NavigationSensors
 from assembly.stretch import stretch_paths
 from assembly.topology_field import pack_field_params, topology_and_field
@@ -175,7 +174,10 @@ class Mission:
         sc = scenario
         n = sc.n
         self.n = n
-        self.params = load_aircraft(sc.aircraft.model)
+        # the fleet's types (docs/aircraft.md): params of the first; the altitude band common to all
+        self.params = load_aircraft(sc.aircraft.models[0])
+        self.altitude_range_m = common_envelope((load_aircraft(m).envelope for m in sc.aircraft.types),
+                                                "altitude_range_m")
         self.disturbance = sc.disturbance if options.disturbance else DisturbanceConfig.off()
         self.gains = sc.inner_loop_gains()
         r = sc.rates
@@ -190,8 +192,22 @@ class Mission:
         native = sc.wind.jsbsim_turbulence(n, wind_seed)
         if native is not None:
             fdm_options["native_turbulence"] = native
-        self.fdm = factory(options.fdm, n, self.dt_fdm, aero_scale=self.disturbance.aero_scale,
-                           origin_rad=(sc.frame.origin_lat_rad, sc.frame.origin_lon_rad), **fdm_options)
+        if len(sc.aircraft.types) == 1:  # one type: the fleet as it always was
+            self.fdm = factory(options.fdm, n, self.dt_fdm, aero_scale=self.disturbance.aero_scale,
+                               origin_rad=(sc.frame.origin_lat_rad, sc.frame.origin_lon_rad),
+                               **self._type_option(sc.aircraft.types[0]), **fdm_options)
+            self.injector = DisturbanceInjector(self.disturbance, self.params.inertia_kgm2, n)
+            self.inner = InnerLoop(n, self.params, self.dt_control, gains=sc.inner_loop_gains_by_type()[
+                sc.aircraft.types[0]], use_eso=options.eso)
+        else:  # a mixed fleet: one fleet, inner loop and injector per type (aircraft.mixed_fleet)
+            from aircraft import make_flight
+
+            self.fdm, self.inner, self.injector = make_flight(
+                options.fdm, sc.aircraft.models, self.dt_fdm, self.dt_control,
+                gains_by_type=sc.inner_loop_gains_by_type(), use_eso=options.eso,
+                disturbance=self.disturbance, aero_scale=self.disturbance.aero_scale,
+                origin_rad=(sc.frame.origin_lat_rad, sc.frame.origin_lon_rad), fdm_factory=fdm_factory,
+                **fdm_options)
         # the air (the project's wind, gusts and turbulence), stepped at the control rate
         self.wind = WindField(sc.wind, n, wind_seed, self.dt_control) if _has_project_wind(sc.wind) else None
         self._wind_ned = np.zeros((n, 3))
@@ -206,8 +222,6 @@ class Mission:
         self.sensors = (None if sc.navigation.is_perfect else NavigationSensors(
             sc.navigation, n, np.random.SeedSequence(options.seed, spawn_key=(NAVIGATION_STREAM,))))
         self.kinematic_w1 = bool(getattr(self.fdm, "supports_kinematic_disturbance", False))
-        self.injector = DisturbanceInjector(self.disturbance, self.params.inertia_kgm2, n)
-        self.inner = InnerLoop(n, self.params, self.dt_control, gains=self.gains, use_eso=options.eso)
         self.method = options.method
         # each aircraft's coordination table rides on its state messages (assembly.relay)
         self.relay = (None if self.network is None else
@@ -253,6 +267,11 @@ class Mission:
             self.loss = LossResponse(self)
 
     # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _type_option(model: str) -> dict:
+        """The FDM option of a one-type fleet: none for the A4 (the backends' default), else its type."""
+        return {} if model == "a4" else {"aircraft": model}
+
     def _user_laws(self, sc: Scenario):
         """One ``[guidance] law`` per aircraft (:class:`assembly.onboard.law_fleet.LawFleet`), its
         payloads on the message layer; a class that refuses its parameters is a ScenarioError."""
@@ -304,7 +323,7 @@ class Mission:
         sc, f = self.sc, self.sc.formation
         self.points_m = assembly_points(f.reference_point_m, f.loose_offsets_m, f.heading_rad, self.n)
         pos = X[:, [S.x, S.y, S.h]]
-        radius = planning_radius_m(sc.dubins.bank_limit_rad, sc.dubins.planning_speed_mps)
+        radius = sc.planning_radii_m()  # (N,) for a mixed fleet planning at each type's speed
         res = allocate(pos, X[:, S.psi], self.points_m, f.heading_rad, radius, sc.dubins.max_climb_angle_rad,
                        sc.allocation.replace(kernels=self.method))
         self.allocation = res
@@ -371,7 +390,7 @@ class Mission:
             paths, X[:, S.V], sc.speeds.V_min_mps, sc.speeds.V_max_mps, sc.formation.heading_rad,
             av.separation_m, av.vertical_separation_m, sc.dubins.max_climb_angle_rad, horizon,
             av.strategic_step_s, av.strategic_rounds, av.layer_spacing_m,
-            self.params.envelope.altitude_range_m)
+            self.altitude_range_m)
         if aircraft is None:
             self.strategic_plan = plan
         events = [(t + 0.0, int(ids[c.i]) + 1, "conflict_predicted",

@@ -50,7 +50,7 @@ def write_outputs(mission, out_dir: Path, summary: dict, interrupt: DeferredInte
     says what the folder holds. One output failing does not lose the others; its error is
     listed under ``output_errors``.
     """
-    from assembly.acmi import write_acmi
+    from assembly.acmi import tacview_names, write_acmi
     from assembly.loss import PHASE_NAMES
     from assembly.phases import Phase
     from assembly.recorder import write_summary
@@ -75,7 +75,7 @@ def write_outputs(mission, out_dir: Path, summary: dict, interrupt: DeferredInte
         guarded("assembly.acmi", lambda: write_acmi(
             out_dir / "assembly.acmi", rec.t_s, rec.X, sc.frame.origin_lat_rad * RAD_TO_DEG,
             sc.frame.origin_lon_rad * RAD_TO_DEG, names=[f"U{i + 1}" for i in range(n)],
-            removals=None if loss is None else loss.removals))
+            model_name=tacview_names(sc.aircraft.models), removals=None if loss is None else loss.removals))
     if mission.opt.plots and rec.n_steps > 1 and not interrupt.hit:
         from assembly.figures import make_figures, select_pairs  # matplotlib: only when drawing (0.5 s)
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from assembly.allocation import AllocationResult, PathTable, allocate
-from assembly.dubins import closest_approach, path_crossings, planning_radius_m
+from assembly.dubins import closest_approach, path_crossings
 from assembly.formation import assembly_points
 from simbase.files import atomic_write_bytes
 from simbase.units import RAD_TO_DEG
@@ -49,7 +49,7 @@ def plan(sc) -> dict:
     n = pos.shape[0]
     heading = float(sc.formation.heading_rad)
     pts = assembly_points(sc.formation.reference_point_m, sc.formation.loose_offsets_m, heading, n)
-    radius = planning_radius_m(sc.dubins.bank_limit_rad, sc.dubins.planning_speed_mps)
+    radius = sc.planning_radii_m()
     climb = float(sc.dubins.max_climb_angle_rad)
     fixed = dict(sc.allocation.fixed)
     table = PathTable(pos, yaw, pts, heading, radius, climb, sc.allocation)
@@ -61,7 +61,7 @@ def plan(sc) -> dict:
     }
     doc = {
         "scenario": str(getattr(sc, "name", "")),
-        "turn_radius_m": radius,
+        "turn_radius_m": radius if not np.ndim(radius) else [float(r) for r in radius],
         "bank_limit_deg": float(sc.dubins.bank_limit_rad) * RAD_TO_DEG,
         "max_climb_angle_deg": climb * RAD_TO_DEG,
         "formation_heading_deg": heading * RAD_TO_DEG,
@@ -193,7 +193,9 @@ def write_outputs(planned: dict, out_dir: Path, sc) -> list[Path]:
 
 
 def _summary(doc: dict) -> str:
-    lines = [f"turn radius {doc['turn_radius_m']:.0f} m; points {doc['assembly_points_m']}"]
+    r = doc["turn_radius_m"]
+    radius = f"{r:.0f} m" if not isinstance(r, list) else "[" + ", ".join(f"{x:.0f}" for x in r) + "] m"
+    lines = [f"turn radius {radius}; points {doc['assembly_points_m']}"]
     for name, a in doc["allocations"].items():
         lines.append(
             f"{name}: {a['assignment']} feasible={a['feasible']} total {a['total_length_m'] / 1000:.1f} km, "

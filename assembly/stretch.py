@@ -339,7 +339,8 @@ def stretch_paths(paths: Sequence[DubinsPath], V_min: float, V_max: float, margi
     if not (L < target).any():
         return StretchResult(tuple(out), target, stretched, 0)
     tops = L_max * (1.0 + raise_step * np.arange(int(math.floor(max_raise / raise_step + 1e-9)) + 1))
-    reach = 0.5 * stretch_target_m(np.array([tops[-1]]), V_min, V_max, margin) + 2.0 * out[0].radius_m
+    reach = (0.5 * stretch_target_m(np.array([tops[-1]]), V_min, V_max, margin)
+             + 2.0 * max(p.radius_m for p in out))  # the largest radius of a mixed fleet (docs/model.md §8.4)
     grids: dict[int, _WaypointGrid] = {}
 
     def grid(i):

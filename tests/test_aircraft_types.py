@@ -35,7 +35,8 @@ def _csv(model: str) -> pd.DataFrame:
 @pytest.mark.parametrize("model, missing", [
     ("c172p", "no jet engine"),  # piston engine and propeller
     ("ah1s", "no jet engine"),  # rotorcraft: electric engines driving a rotor
-    ("f16", "helper functions"),  # ground-effect functions outside the analytic form
+    ("f16", "lef-pos-rad"),  # leading-edge flaps outside the analytic form
+    ("f22", "helper function aero_ref_pt_shift_x"),  # a helper that is not a far-field constant
     ("no_such_model", "no JSBSim model"),
 ])
 def test_unsupported_model_exits_2_with_one_line(model, missing, capsys, tmp_path):
@@ -67,9 +68,35 @@ def test_shipped_toml_loads_with_a_sane_envelope(model):
     assert h_lo < env.trim_altitude_m < h_hi
     assert (h_lo, h_hi) == (e.altitude_table_m[0], e.altitude_table_m[-1])
     assert p.limits == jt.limits
-    assert 1000.0 < p.mass_kg < 30000.0 and p.span_m > 5.0
+    assert 1000.0 < p.mass_kg < 400000.0 and p.span_m > 5.0  # a jet trainer .. a wide-body (MD11)
     head = (DATA_DIR / "aircraft" / f"{jt.name}.toml").read_text().splitlines()[:5]
     assert any("DRIVEN DIRECTLY" in line for line in head)  # the header says what is bypassed
+
+
+def test_ground_effect_helpers_are_their_far_field_constants_at_altitude():
+    """The 737's helpers (ground effect of h/b, speedbrake and spoiler factors) are constants of
+    the clean configuration at altitude, in JSBSim as in :func:`aircraft.extract.far_field_helpers`."""
+    import xml.etree.ElementTree as ET
+    from pathlib import Path
+
+    import jsbsim
+
+    root_dir = jsbsim.get_default_root_dir()
+    src = Path(root_dir) / "aircraft" / "737" / "737.xml"
+    helpers = extract.far_field_helpers(ET.parse(src).getroot(), "737")
+    assert set(helpers) == {"aero/function/kCDge", "aero/function/kCLge", "aero/function/kCLsb",
+                            "aero/function/kCLsp"}
+    assert all(c == 1.0 for _, c, _ in helpers.values())
+    fdm = jsbsim.FGFDMExec(root_dir)
+    fdm.set_debug_level(0)
+    fdm.load_model("737")
+    fdm["ic/h-sl-ft"] = 2000.0 / 0.3048  # the envelope floor of every type
+    fdm["ic/vt-fps"] = 150.0 / 0.3048
+    fdm.run_ic()
+    for name, (prop, const, last) in helpers.items():
+        assert fdm[name] == const, name
+        if prop == extract.GROUND_EFFECT_PROPERTY:
+            assert fdm[prop] > 10.0 * last  # far beyond the table's last breakpoint
 
 
 def test_a4_data_has_no_envelope_table_and_keeps_its_derived_one():

@@ -727,6 +727,8 @@ CHECKS: dict[tuple[str, str], Check] = {
 # Keys checked by a test of their own below (the wiring goes through a path the probes above do not see).
 OWN_TESTS = {
     ("aircraft", "model"): "test_the_aircraft_model_is_the_one_flown",
+    ("aircraft", "other_type_gains"): "test_other_type_gains_pick_the_rule_or_the_table",
+    ("dubins", "planning_speed"): "test_the_planning_speed_key_sets_each_aircrafts_radius",
     ("aircraft", "start_conflict_horizon_s"):
         "test_the_start_conflict_horizon_decides_which_starts_are_rejected",
     ("allocation", "chunk_segments"): "test_allocation_implementation_keys_reach_the_path_table",
@@ -822,14 +824,47 @@ def test_k_psi_phi_in_gains_changes_the_flown_bank_commands():
 
 
 def test_the_aircraft_model_is_the_one_flown():
-    """One aircraft data file exists (the A4), so the key cannot be moved yet: the mission loads the
-    named model. A second data file must get a perturbation check in CHECKS."""
-    from aircraft import available_aircraft
+    """``[aircraft] model`` picks the type the FDM flies and the inner loop inverts: one type for the
+    fleet, or one per aircraft (a mixed fleet, tests/test_mixed_scenario.py)."""
     from assembly.mission import Mission, MissionOptions
 
-    assert tuple(available_aircraft()) == ("a4",)
-    m = Mission(scenario(base_doc("paper")), MissionOptions(fdm="analytic", duration_s=1.0, plots=False))
-    assert m.params.name.lower().startswith("a4")
+    opt = MissionOptions(fdm="analytic", duration_s=1.0, plots=False)
+    m = Mission(scenario(base_doc("paper")), opt)
+    assert m.params.name == "a4" and m.fdm.params.name == "a4"
+    m = Mission(scenario(perturbed_doc("paper", {"aircraft.model": "t38"})), opt)
+    assert m.params.name == "t38" and m.fdm.params.name == "t38" and m.inner.params.name == "t38"
+    m = Mission(scenario(perturbed_doc("paper", {"aircraft.model": ["a4", "t38", "a4", "f4n", "a4"]})), opt)
+    assert m.fdm.types == ("a4", "t38", "a4", "f4n", "a4")  # per aircraft
+
+
+def test_other_type_gains_pick_the_rule_or_the_table():
+    """``[aircraft] other_type_gains``: the T38 of a mixed fleet flies the rule's gains or the table's."""
+    from aircraft import load_aircraft
+    from aircraft.gain_rule import gains_for
+    from assembly.mission import Mission, MissionOptions
+
+    mixed = {"aircraft.model": ["a4", "t38", "a4", "a4", "a4"]}
+    opt = MissionOptions(fdm="analytic", duration_s=1.0, plots=False)
+    sc = scenario(perturbed_doc("paper", mixed))
+    g = Mission(sc, opt).inner.gains_by_type
+    assert g["a4"] == sc.inner_loop_gains() and g["t38"] == gains_for(load_aircraft("t38"), base=g["a4"])
+    assert g["t38"] != g["a4"]
+    sc = scenario(perturbed_doc("paper", {**mixed, "aircraft.other_type_gains": "inner_loop"}))
+    assert Mission(sc, opt).inner.gains_by_type["t38"] == sc.inner_loop_gains()
+
+
+def test_the_planning_speed_key_sets_each_aircrafts_radius():
+    """``[dubins] planning_speed``: "type" plans each aircraft at its type's cruise speed (the T38 at
+    170 m/s, the A4 at planning_speed_mps), "fleet" (the default) every aircraft at planning_speed_mps."""
+    from assembly.dubins import planning_radius_m
+
+    mixed = {"aircraft.model": ["a4", "t38", "a4", "a4", "a4"]}
+    sc = scenario(perturbed_doc("paper", {**mixed, "dubins.planning_speed": "type"}))
+    bank = sc.dubins.bank_limit_rad
+    a4, t38 = planning_radius_m(bank, 150.0), planning_radius_m(bank, 170.0)
+    assert sc.planning_radii_m().tolist() == [a4, t38, a4, a4, a4]
+    assert scenario(perturbed_doc("paper", mixed)).planning_radii_m() == a4  # "fleet", the default
+    assert scenario(base_doc("paper")).planning_radii_m() == a4
 
 
 def test_allocation_implementation_keys_reach_the_path_table(monkeypatch):

@@ -68,7 +68,7 @@ __all__ = [
     "apply_overrides", "MAX_DURATION_S", "SCENARIO_DIR",
     "RunSettings", "Rates", "AircraftSet", "Speeds", "GroundStationParams", "Formation", "Phases",
     "AllocationParams", "Dubins", "Gains", "GuidanceParams", "AvoidanceParams", "OutputParams", "FrameParams",
-    "LossParams", "FaultEntry", "FAULTS_KEY",
+    "LossParams", "FaultEntry", "FAULTS_KEY", "common_envelope",
 ]
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "data" / "scenarios"
@@ -142,6 +142,35 @@ class Rates(Section):
         return self.control_hz // self.guidance_hz
 
 
+def common_envelope(envelopes, field: str = "speed_range_mps") -> tuple[float, float]:
+    """The intersection (lo, hi) of the types' ``Envelope.<field>`` ranges (lo >= hi: none in common).
+
+    Parameters
+    ----------
+    envelopes : iterable of aircraft.params.Envelope
+    field : {"speed_range_mps", "altitude_range_m"}
+    """
+    r = [getattr(e, field) for e in envelopes]
+    return max(a for a, _ in r), min(b for _, b in r)
+
+
+def _aircraft_models(value):
+    """``[aircraft] model``: one data-file name, or a list of them (one per aircraft, checked against N
+    in :meth:`AircraftSet.check`); a list of one type is that type."""
+    known = tuple(available_aircraft())
+    want = f"one of {', '.join(repr(m) for m in known)} (data/aircraft), or a list of them, one per aircraft"
+    if isinstance(value, str):
+        if value not in known:
+            raise FieldError("", value, want)
+        return value
+    if isinstance(value, (list, tuple)) and value:
+        for k, m in enumerate(value):
+            if not isinstance(m, str) or m not in known:
+                raise FieldError(f"[{k}]", m, want)
+        return value[0] if len(set(value)) == 1 else tuple(value)
+    raise FieldError("", value, want)
+
+
 @dataclass(frozen=True)
 class AircraftSet(Section):
     """``[aircraft]``: the fleet when the assembly command is confirmed (Table 1)."""
@@ -152,7 +181,14 @@ class AircraftSet(Section):
                                 shape=("N",), file_unit="deg", required=True)
     speed_mps: np.ndarray = param(doc="start true airspeeds, inside [V_min, V_max]", unit="m/s", kind="array",
                                   shape=("N",), lo=0.0, lo_open=True, required=True)
-    model: str = param("a4", "aircraft data file in data/aircraft", choices=tuple(available_aircraft()))
+    model: str | tuple = param(
+        "a4", "aircraft type: one data-file name of data/aircraft for the whole fleet, or a list with one "
+        "per aircraft (a mixed fleet, docs/aircraft.md)", kind="custom", parse=_aircraft_models,
+        type_text="a name of data/aircraft or a list of N names")
+    other_type_gains: str = param(
+        "rule", "inner-loop gains of every type but the A4: rule (from the type's own trim and modes, "
+        "docs/model.md §14) or inner_loop (the [inner_loop] table's, tuned for the A4); the A4 flies the "
+        "table's", choices=("rule", "inner_loop"))
     start_conflict_horizon_s: float = param(
         6.0, "starts whose straight-line motion brings a pair within the collision radius "
         "sooner than this are rejected: from a standing start the A4 needs "
@@ -166,10 +202,23 @@ class AircraftSet(Section):
         for key, a in (("yaw_deg", self.yaw_rad), ("speed_mps", self.speed_mps)):
             if a.shape != (n,):
                 raise FieldError(key, Described(f"{a.shape[0]} entries"), f"{n} entries, one per aircraft")
+        if not isinstance(self.model, str) and len(self.model) != n:
+            raise FieldError("model", list(self.model),
+                             f"one type for the fleet or {n} entries, one per aircraft")
 
     @property
     def n(self) -> int:
         return int(self.position_m.shape[0])
+
+    @property
+    def models(self) -> tuple[str, ...]:
+        """(N,) the type of every aircraft (data-file names), in aircraft order."""
+        return (self.model,) * self.n if isinstance(self.model, str) else tuple(self.model)
+
+    @property
+    def types(self) -> tuple[str, ...]:
+        """The distinct types of the fleet, in order of first appearance."""
+        return tuple(dict.fromkeys(self.models))
 
 
 @dataclass(frozen=True)
@@ -342,6 +391,12 @@ class Dubins(Section):
                                        file_unit="deg", lo=0.0, hi=30.0 * DEG, lo_open=True)
     planning_speed_mps: float = param(150.0, "speed V of the planning radius (the Table 1 speed)", unit="m/s",
                                       lo=0.0, lo_open=True)
+    planning_speed: str = param(
+        "fleet", "whose speed V plans each aircraft's turns: fleet (planning_speed_mps for every aircraft: "
+        "the types of a formation fly the same commanded speeds, so at the same bank they turn on the same "
+        "radius) or type (its type's cruise speed, the middle trim speed of its data's [envelope], within "
+        "[V_min, V_max]; planning_speed_mps for a type without one, as the A4: a Dubins radius per "
+        "aircraft, docs/aircraft.md)", choices=("fleet", "type"))
     stretch: str = param("detour", "none (the shortest paths) or detour (paths too short to be flown in the "
                          "time-coordinated window are stretched through a waypoint, docs/model.md 8.6)",
                          choices=STRETCH_METHODS)
@@ -685,6 +740,38 @@ class Scenario:
         """The inner loop's gains with Table 2's K_psi_phi from ``[gains]`` (its one place)."""
         return self.inner_loop.replace(k_psi_phi=self.gains.K_psi_phi)
 
+    def planning_radii_m(self):
+        """The Dubins planning radius (Section 3.3, docs/model.md §8.4): one float when every aircraft
+        plans at the same speed (a fleet of one type, or ``[dubins] planning_speed = "fleet"``), else
+        (N,) m, each aircraft's at its type's cruise speed (``planning_speed = "type"``)."""
+        from assembly.dubins import planning_radius_m
+
+        d, sp = self.dubins, self.speeds
+        speeds = {}
+        for m in self.aircraft.types:
+            trims = load_aircraft(m).envelope.trim_speeds_mps
+            speeds[m] = (d.planning_speed_mps if d.planning_speed == "fleet" or not trims
+                         else min(max(float(np.median(trims)), sp.V_min_mps), sp.V_max_mps))
+        if len(set(speeds.values())) == 1:
+            return planning_radius_m(d.bank_limit_rad, next(iter(speeds.values())))
+        r = {m: planning_radius_m(d.bank_limit_rad, v) for m, v in speeds.items()}
+        return np.array([r[m] for m in self.aircraft.models])
+
+    def inner_loop_gains_by_type(self) -> dict:
+        """{type: InnerLoopGains} of the fleet's types: the A4 flies :meth:`inner_loop_gains`, every
+        other type the rule's gains on that base (``[aircraft] other_type_gains = "rule"``,
+        :func:`aircraft.gain_rule.gains_for`) or the same (``"inner_loop"``)."""
+        base = self.inner_loop_gains()
+        out = {}
+        for m in self.aircraft.types:
+            if m == "a4" or self.aircraft.other_type_gains == "inner_loop":
+                out[m] = base
+            else:
+                from aircraft import gains_for
+
+                out[m] = gains_for(load_aircraft(m), base=base)
+        return out
+
 
 # ---------------------------------------------------------------------------- loading
 def resolve_path(name_or_path: str | Path) -> Path:
@@ -944,19 +1031,28 @@ class _Checks:
     def fleet(self) -> None:
         ac, sp, n = self.sec["aircraft"], self.sec["speeds"], self.n
         run = self.sec["scenario"]
-        envelope = load_aircraft(ac.model).envelope
-        lo_v, hi_v = envelope.speed_range_mps
-        lo_h, hi_h = envelope.altitude_range_m
+        env = {m: load_aircraft(m).envelope for m in ac.types}
+        lo_v, hi_v = common_envelope(env.values())
+        lo_h, hi_h = common_envelope(env.values(), "altitude_range_m")
+        ranges = "; ".join(f"{m} [{e.speed_range_mps[0]:g}, {e.speed_range_mps[1]:g}] m/s, "
+                           f"[{e.altitude_range_m[0]:g}, {e.altitude_range_m[1]:g}] m"
+                           for m, e in env.items())
+        if not (lo_v < hi_v and lo_h < hi_h):  # a mixed fleet whose types share no envelope
+            raise self.err("aircraft", "model", list(ac.models),
+                           f"types with a common envelope of speeds and altitudes (the data cover {ranges})")
         for key, v in (("V_min_mps", sp.V_min_mps), ("V_max_mps", sp.V_max_mps)):
             if not lo_v <= v <= hi_v:
-                raise self.err("speeds", key, v, f"a speed inside the {ac.model} data's envelope "
-                               f"[{lo_v:g}, {hi_v:g}] m/s")
+                raise self.err("speeds", key, v, (
+                    f"a speed inside the {ac.model} data's envelope [{lo_v:g}, {hi_v:g}] m/s" if len(env) == 1
+                    else f"a speed inside the common envelope [{lo_v:g}, {hi_v:g}] m/s of the fleet's types "
+                         f"({ranges})"))
         for i in range(n):
             h = float(ac.position_m[i, 2])
-            if not lo_h <= h <= hi_h:
+            e = env[ac.models[i]]
+            if not e.altitude_range_m[0] <= h <= e.altitude_range_m[1]:
                 raise self.err("aircraft", f"position_m[{i}][2]", h,
-                               f"a start altitude (aircraft {i + 1}) inside the {ac.model} data's envelope "
-                               f"[{lo_h:g}, {hi_h:g}] m")
+                               f"a start altitude (aircraft {i + 1}) inside the {ac.models[i]} data's "
+                               f"envelope [{e.altitude_range_m[0]:g}, {e.altitude_range_m[1]:g}] m")
             v = float(ac.speed_mps[i])
             if not sp.V_min_mps <= v <= sp.V_max_mps:
                 raise self.err("aircraft", f"speed_mps[{i}]", v, f"a start speed (aircraft {i + 1}) in "

@@ -25,8 +25,14 @@ def wind_parts(steady_mps, severity: str, n_gusts: int, source: str,
 
 def conditions(sc) -> list[str]:
     """One line per condition a scenario switches on (empty for still air, a perfect network, perfect
-    navigation and no faults), in the order wind, network, navigation, faults, other choices."""
+    navigation, no faults and a fleet of A4s), in the order aircraft, wind, network, navigation, faults,
+    other choices."""
     out = []
+    ac = sc.aircraft
+    if ac.types != ("a4",):  # another type, or a mixed fleet (docs/aircraft.md)
+        count = {m: ac.models.count(m) for m in ac.types}
+        out.append("aircraft: " + ", ".join(f"{k} {m}" for m, k in count.items()) + " ("
+                   + " ".join(ac.models) + f"); inner-loop gains of the other types: {ac.other_type_gains}")
     w = sc.wind
     parts = wind_parts(w.steady_wind_mps, w.severity, len(w.gusts), w.source, w.correlation)
     if parts:
