@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
@@ -175,6 +174,8 @@ def min_sum_assignment(cost, allowed=None, fixed=None) -> np.ndarray | None:
         return np.zeros(0, dtype=np.int64)
     if not has_perfect_matching(ok):
         return None
+    from scipy.optimize import linear_sum_assignment  # scipy.optimize: 0.3 s to import, only when used
+
     rows, cols = linear_sum_assignment(np.where(ok, c, np.inf))
     out = np.empty(n, dtype=np.int64)
     out[rows] = cols
@@ -236,6 +237,8 @@ def bottleneck_assignment(cost, allowed=None, fixed=None, floor: float = -np.inf
             lo = mid + 1
     b = float(values[lo])
     limit = max(b, float(floor))
+    from scipy.optimize import linear_sum_assignment  # scipy.optimize: 0.3 s to import, only when used
+
     rows, cols = linear_sum_assignment(np.where(ok & (c <= limit), c, np.inf))
     out = np.empty(n, dtype=np.int64)
     out[rows] = cols

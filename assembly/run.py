@@ -238,6 +238,15 @@ TURBULENCE_MIN_DURATION_S = 600.0
 
 
 def _main(args) -> int:
+    from simbase.kernel_warmup import Warmup
+
+    # A first run (the kernels not cached): the notice, and a helper process that compiles the
+    # kernels the run needs last while the run compiles the first ones (simbase/kernel_warmup.py).
+    with Warmup(args.fdm) as warmup:
+        return _run(args, warmup)
+
+
+def _run(args, warmup) -> int:
     from assembly.scenario import ScenarioError, load_scenario
 
     try:
@@ -280,7 +289,7 @@ def _main(args) -> int:
         return 2
     from simbase.compile_notice import compile_notice
 
-    with compile_notice():  # one line if numba compiles kernels (a fresh checkout's first run)
+    with compile_notice(message=warmup.notice):  # one line if a first run compiles the kernels
         try:
             mission = Mission(scenario, options)
         except ScenarioError as exc:  # a user law that refuses its [guidance.params] (docs/laws.md)

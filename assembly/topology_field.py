@@ -79,6 +79,8 @@ def topology_and_field(X: np.ndarray, Xh: np.ndarray, g1: np.ndarray, heard: np.
     TopologyField
     """
     if method == "numba":
+        if not heard.flags.writeable:  # one compiled signature: a read-only array is another numba type
+            heard = heard.copy()
         A1, A2, A, z, F, linked, active, lc, fc = topology_and_field_kernel(X, Xh, g1, heard, pk, linked_prev,
                                                                            active_prev)
         topo = Topology(A1=A1, A2=A2, A=A, distances_m=z)
