@@ -144,8 +144,8 @@ def reallocate_en_route(
     if not res.feasible:
         return kept(f"the new plan has {len(res.conflicts)} crossing(s) of non-fixed paths")
     if not gain > threshold:
-        return kept(f"the {what} would shorten by {gain:.0f} m, "
-                    f"not more than the hysteresis {threshold:.0f} m")
+        change = f"shorten by {gain:.0f} m" if gain >= 0.0 else f"lengthen by {-gain:.0f} m"
+        return kept(f"the {what} would {change}, not more than the hysteresis {threshold:.0f} m")
     moves = ", ".join(f"U{a + 1}->M{p + 1}" for a, p in zip(ac, new_ids))
     return ReallocationDecision(
         ac,

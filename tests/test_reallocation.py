@@ -83,3 +83,12 @@ def test_nobody_en_route_and_the_slot_rule():
     np.testing.assert_array_equal(survivor_slots(a, survivors), a)  # "remove": every survivor keeps its slot
     with pytest.raises(ValueError, match="rule"):
         survivor_slots(a, survivors, "shuffle")
+
+
+def test_a_longer_new_plan_is_reported_as_lengthening():
+    """Regression: a new plan longer than the paths held was reported as "would shorten by -N m"."""
+    pos, yaw, pts, ids, rem = _crossed()
+    d = reallocate_en_route([3, 0, 4], pos, yaw, pts, ids, 0.4 * rem, 0.0, R, CLIMB, AllocationParams(), 0.0,
+                            0.0)
+    assert d.gain_m < 0.0 and not d.reassigned
+    assert f"would lengthen by {-d.gain_m:.0f} m" in d.reason and "shorten by -" not in d.reason
