@@ -13,8 +13,10 @@ conflict is predicted when t_cpa < ``lookahead_s``, d_h < ``separation_m`` and
 |d_z| < ``vertical_separation_m`` (as airborne collision avoidance predicts from the time to
 the closest approach, e.g. TCAS II; ``detector = "cpa"``), or, with ``detector = "intervals"``,
 when the loss-of-separation interval of the two straight-line motions is entered within
-``lookahead_s`` (the state-based standard, :mod:`assembly.conflict_detection`). The
-resolution, against the most urgent conflict:
+``lookahead_s`` (the state-based standard, :mod:`assembly.conflict_detection`), or, with
+``detector = "arcs"``, the same on the constant-turn arcs the aircraft's banks predict
+(:mod:`assembly.turn_prediction`: an aircraft in a turn is predicted on its arc, not its tangent).
+The resolution, against the most urgent conflict:
 
 * vertical first: the aircraft in conflict with each other spread vertically, at
   ``resolution_climb_angle_rad``, to altitudes ``resolution_spread_m`` apart about their mean
@@ -46,6 +48,7 @@ import numpy as np
 
 from aircraft import S
 from assembly.conflict_detection import conflicts, loss_intervals
+from assembly.turn_prediction import arc_loss_intervals
 
 __all__ = ["relative_motion", "closest_approach", "Resolution", "TacticalAvoidance"]
 
@@ -175,6 +178,8 @@ class TacticalAvoidance:
         and vertically at that instant; the time to act is t_cpa. ``"intervals"``: the
         loss-of-separation interval entered inside the horizon (:mod:`assembly.conflict_detection`),
         the horizontal one alone for the threat; the time to act is the time to the entry.
+        ``"arcs"``: the same on the constant-turn arcs each aircraft's bank predicts
+        (:mod:`assembly.turn_prediction`), for its own motion and every belief.
         Either way a vertical manoeuvre does not change the horizontal threat, so a resolution is
         kept while it lasts.
         """
@@ -184,9 +189,15 @@ class TacticalAvoidance:
             close = known & (t_cpa > 0.0) & (t_cpa < p.lookahead_s) & (d_h < p.separation_m)
             np.fill_diagonal(close, False)
             return t_cpa, d_h, d_z, close, close & (np.abs(d_z) < p.vertical_separation_m)
-        r, v = relative_motion(X, Xh)
-        both = loss_intervals(r, v, p.separation_m, p.vertical_separation_m, method="numba")
-        horizontal = loss_intervals(r, v, p.separation_m, math.inf, method="numba")
+        if p.detector == "arcs":
+            both = arc_loss_intervals(X, Xh, p.separation_m, p.vertical_separation_m, p.lookahead_s,
+                                      p.arc_step_s, method="numba")
+            horizontal = arc_loss_intervals(X, Xh, p.separation_m, math.inf, p.lookahead_s, p.arc_step_s,
+                                            method="numba")
+        else:
+            r, v = relative_motion(X, Xh)
+            both = loss_intervals(r, v, p.separation_m, p.vertical_separation_m, method="numba")
+            horizontal = loss_intervals(r, v, p.separation_m, math.inf, method="numba")
         close = known & conflicts(horizontal, p.lookahead_s)
         np.fill_diagonal(close, False)
         conflict = close & conflicts(both, p.lookahead_s)

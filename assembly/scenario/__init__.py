@@ -551,7 +551,12 @@ class AvoidanceParams(Section):
         "intervals", "layered: the tactical conflict test: the loss-of-separation intervals entered inside "
         "the horizon (intervals, the state-based standard) or separation at the closest approach inside it "
         "(cpa, the detector of earlier versions; "
-        "assembly.conflict_detection)", choices=("cpa", "intervals"))
+        "assembly.conflict_detection), or the intervals of the constant-turn arcs each aircraft's bank "
+        "predicts (arcs, assembly.turn_prediction)", choices=("cpa", "intervals", "arcs"))
+    arc_step_s: float = param(
+        0.25, "layered, detector arcs: the sampling of the predicted arcs (each arc flown as chords this "
+        "long: at most a step^2 / 8 off it, a the centripetal acceleration)", unit="s", lo=0.0, hi=2.0,
+        lo_open=True)
     resolution_spread_m: float | None = param(
         None, "layered: altitude step between the members of a tactical conflict group (above the vertical "
         "standard, so that altitude-hold errors at the crossing do not lose it)", unit="m", lo=0.0,
