@@ -313,19 +313,24 @@ def _remove_outputs(root: ET.Element) -> None:
         root.remove(out)
 
 
-def transform_a4_xml(xml_text: str, src: Path, limits: SurfaceLimits) -> str:
-    """Return the perturbed A4 XML for the stock ``xml_text`` (read from ``src``)."""
+def _transform(xml_text: str, src: Path, direct_fcs) -> str:
+    """The five changes to a stock model's XML, with ``direct_fcs(root)`` replacing its FCS."""
     try:
         root = ET.fromstring(xml_text)
     except ET.ParseError as exc:
         raise ValueError(f"{src}: not valid XML ({exc})") from exc
     _scale_aerodynamics(root, src)
     _gust_relative_rates(root)
-    _direct_fcs(root, src, limits)
+    direct_fcs(root)
     _external_moments(root)
     _remove_outputs(root)
     ET.indent(root, space=" ")
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def transform_a4_xml(xml_text: str, src: Path, limits: SurfaceLimits) -> str:
+    """Return the perturbed A4 XML for the stock ``xml_text`` (read from ``src``)."""
+    return _transform(xml_text, src, lambda root: _direct_fcs(root, src, limits))
 
 
 _CHANNELS = (("Pitch", "elevator", ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm")),
@@ -404,17 +409,7 @@ def transform_xml(xml_text: str, src: Path, limits: SurfaceLimits, model: str = 
     jt = jet_type(model)
     if jt.model == MODEL_NAME:
         return transform_a4_xml(xml_text, src, limits)
-    try:
-        root = ET.fromstring(xml_text)
-    except ET.ParseError as exc:
-        raise ValueError(f"{src}: not valid XML ({exc})") from exc
-    _scale_aerodynamics(root, src)
-    _gust_relative_rates(root)
-    _direct_fcs_general(root, src, jt, limits)
-    _external_moments(root)
-    _remove_outputs(root)
-    ET.indent(root, space=" ")
-    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+    return _transform(xml_text, src, lambda root: _direct_fcs_general(root, src, jt, limits))
 
 
 # ---------------------------------------------------------------------------------------
