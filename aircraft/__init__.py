@@ -35,6 +35,7 @@ _WHERE = {
     "RATES": "aircraft.state", "POSITION": "aircraft.state", "check_fleet_state": "aircraft.state",
     "check_dt": "aircraft.state",
     "load_aircraft": "aircraft.params", "available_aircraft": "aircraft.params",
+    "common_envelope": "aircraft.params",
     "AircraftParams": "aircraft.params",
     "InnerLoop": "aircraft.inner_loop", "InnerLoopGains": "aircraft.inner_loop",
     "gains_for": "aircraft.gain_rule",

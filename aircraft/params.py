@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = [
     "DATA_DIR", "AIRCRAFT_DIR", "SurfaceLimits", "AeroDerivatives", "EngineParams", "Envelope",
-    "AircraftParams", "available_aircraft", "load_aircraft",
+    "AircraftParams", "available_aircraft", "load_aircraft", "common_envelope",
 ]
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -216,6 +216,18 @@ _POSITIVE = {"mass_kg", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2", "wing_area_m2", "spa
              "chord_m", "spool_tau_s", "alpha_max_rad"}
 _VECTOR3 = {"aero_ref_offset_m", "thrust_offset_m"}
 _OPTIONAL_AERO = {"Cl_beta_alpha"}  # AeroDerivatives fields with a default (absent: 0)
+
+
+def common_envelope(envelopes, field: str = "speed_range_mps") -> tuple[float, float]:
+    """The intersection (lo, hi) of the types' ``Envelope.<field>`` ranges (lo >= hi: none in common).
+
+    Parameters
+    ----------
+    envelopes : iterable of Envelope
+    field : {"speed_range_mps", "altitude_range_m"}
+    """
+    r = [getattr(e, field) for e in envelopes]
+    return max(a for a, _ in r), min(b for _, b in r)
 
 
 def available_aircraft() -> list[str]:

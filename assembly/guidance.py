@@ -366,8 +366,7 @@ class FleetGuidance:
         if gd.speed_limits == "formation":
             self.V_lo, self.V_hi = self.V_min, self.V_max
         else:  # "aircraft": only the aircraft data's envelope (a mixed fleet's common one) bounds it
-            from aircraft import load_aircraft
-            from assembly.scenario import common_envelope
+            from aircraft import common_envelope, load_aircraft
 
             self.V_lo, self.V_hi = common_envelope(load_aircraft(m).envelope for m in scenario.aircraft.types)
         # the STANDBY law's speed, heading and altitude: rows of one (3, N) array (the fused step reads it)

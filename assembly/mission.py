@@ -50,6 +50,7 @@ from aircraft import (
     S,
     TrimError,
     WindField,
+    common_envelope,
     euler_rate_matrix,
     load_aircraft,
     make_fdm,
@@ -66,7 +67,7 @@ from assembly.onboard.law import PAPER_LAW, LawError
 from assembly.phases import Phase
 from assembly.recorder import GrowingArray, Recorder
 from assembly.relay import TableRelay
-from assembly.scenario import MAX_DURATION_S, Scenario, common_envelope
+from assembly.scenario import MAX_DURATION_S, Scenario
 from assembly.sensors import NAVIGATION_STREAM, NavigationSensors
 from assembly.stretch import stretch_paths
 from assembly.topology_field import pack_field_params, topology_and_field
@@ -941,9 +942,17 @@ class Mission:
             field = [int(members[k]) + 1 for k in range(members.size) if self._apf_active[members[k]]]
             text = ", ".join(f"U{members[k] + 1} {err[k]:.0f} m" for k in worst)
             out = f": slot errors {text} (complete below {ph.complete_position_error_m:g} m)" if worst else ""
+            spread = float(np.ptp(X[:, S.V]))
+            if spread > ph.complete_speed_spread_mps:
+                out += (f"{'; ' if out else ': '}speed spread {spread:.2f} m/s (complete below "
+                        f"{ph.complete_speed_spread_mps:g} m/s)")
             if field:
                 out += (f"; the potential field acts on {', '.join(f'U{i}' for i in field)}: the formation "
                         "laws and the field hold each other")
+            if not out:  # the test passes on the true states now: it has not held long enough
+                out = (f": slot errors below {ph.complete_position_error_m:g} m and speed spread "
+                       f"{spread:.2f} m/s now, not yet held {ph.complete_hold_s:g} s in every aircraft's "
+                       "own view")
             return out
         if fleet == Phase.ACCOMPANYING:
             return (f": speed spread {float(np.ptp(X[:, S.V])):.2f} m/s (settles below "

@@ -56,6 +56,18 @@ def test_a_run_that_does_not_complete_says_what_holds_it_back(duration_s, says):
     assert re.search(says, s["reason"]), s["reason"]
 
 
+def test_a_run_ended_inside_the_completion_hold_says_so():
+    """Regression: a run ended while the completion test held but not yet for complete_hold_s said only
+    "(fleet phase TIGHT)". The paper run completes at t_c; ended 3 s before, its slot errors and speed
+    spread already pass (they must have held for the 10 s hold before t_c)."""
+    t_c = run_mission("paper", fdm="analytic", overrides={"scenario.end_after_complete_s": 0.5}
+                      ).summary["phase_start_s"]["complete"]
+    s = run_mission("paper", fdm="analytic", duration_s=t_c - 3.0).summary
+    assert s["status"] == "failed"
+    assert re.search(r"fleet phase TIGHT: slot errors below 20 m and speed spread \d\.\d\d m/s now, not yet "
+                     r"held 10 s in every aircraft's own view\)", s["reason"]), s["reason"]
+
+
 def test_a_run_can_end_a_set_time_after_the_fleet_completes():
     """[scenario] end_after_complete_s: the same flight up to then, bit for bit, ended there."""
     full = run_mission("paper", fdm="analytic")

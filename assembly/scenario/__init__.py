@@ -33,7 +33,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from aircraft import DisturbanceConfig, InnerLoopGains, WindParams, available_aircraft, load_aircraft
+from aircraft import (
+    DisturbanceConfig,
+    InnerLoopGains,
+    WindParams,
+    available_aircraft,
+    common_envelope,
+    load_aircraft,
+)
 from assembly.allocation import AllocationParams
 from assembly.apf import ApfParams
 from assembly.comms import CommsParams
@@ -140,18 +147,6 @@ class Rates(Section):
     @property
     def control_per_guidance(self) -> int:
         return self.control_hz // self.guidance_hz
-
-
-def common_envelope(envelopes, field: str = "speed_range_mps") -> tuple[float, float]:
-    """The intersection (lo, hi) of the types' ``Envelope.<field>`` ranges (lo >= hi: none in common).
-
-    Parameters
-    ----------
-    envelopes : iterable of aircraft.params.Envelope
-    field : {"speed_range_mps", "altitude_range_m"}
-    """
-    r = [getattr(e, field) for e in envelopes]
-    return max(a for a, _ in r), min(b for _, b in r)
 
 
 def _aircraft_models(value):
