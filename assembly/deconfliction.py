@@ -14,6 +14,14 @@ from the assembly altitude; an aircraft climbs or descends to its layer at the p
 flight-path bound after the start and back to its point's altitude before the end
 (:func:`layered_altitude`). The check is repeated with the layers and the pairs still in
 conflict are coloured again, a bounded number of times; what is left is reported.
+
+With ``basis = "space"`` (:func:`find_crossings`) the conflicts are found in space and not in
+planned time: every pair whose planned paths come within ``separation_m`` of each other
+horizontally anywhere, at altitudes less than ``vertical_separation_m`` apart there, is a
+conflict, whenever each flies that part of its path. The layers then separate the crossing
+itself, so a change of timing in flight (the speed laws, the field, a tactical manoeuvre) cannot
+bring the pair back into conflict there; the timing basis only separates the pairs predicted to
+be there at the same time.
 """
 from __future__ import annotations
 
@@ -24,8 +32,10 @@ import numpy as np
 
 from assembly.consensus import coordinated_arrival_speed, reference_speed
 
-__all__ = ["Conflict", "predict_positions", "find_conflicts", "layer_offset", "layered_altitude",
-           "assign_layers", "StrategicPlan"]
+__all__ = ["Conflict", "predict_positions", "find_conflicts", "find_crossings", "layer_offset",
+           "layered_altitude", "assign_layers", "StrategicPlan", "plan_layers", "STRATEGIC_BASES"]
+
+STRATEGIC_BASES = ("timing", "space")
 
 
 class Conflict(NamedTuple):
@@ -136,6 +146,52 @@ def find_conflicts(P: np.ndarray, t_s: np.ndarray, separation_m: float, vertical
     return sorted(out, key=lambda c: (c.t_s, c.i, c.j))
 
 
+def find_crossings(paths, ds_m: float, separation_m: float, vertical_separation_m: float, speed_mps,
+                   altitude_fn=None, pairs=None) -> list[Conflict]:
+    """Every pair (i < j) whose planned paths come closer than ``separation_m`` horizontally at
+    points less than ``vertical_separation_m`` apart vertically, at any times (module docstring).
+
+    Parameters
+    ----------
+    paths : the planned paths (``length``, ``pose_at``, ``altitude_at``)
+    ds_m : float, m, the arc-length step the paths are sampled at (> 0)
+    separation_m, vertical_separation_m : the separation standard, m
+    speed_mps : (N,) m/s, each aircraft's planned speed: a conflict's ``t_s`` is the time the earlier
+        of the two reaches the crossing, for the order of the colouring
+    altitude_fn : ``altitude_fn(i, s)``, aircraft i's altitude at arc lengths s (default: the path's own)
+    pairs : the pairs to check (default: all)
+
+    Returns
+    -------
+    list of Conflict, ordered by ``t_s``; ``horizontal_m`` the closest horizontal approach of the two
+    paths where they are vertically close, ``vertical_m`` the vertical distance there.
+    """
+    if not ds_m > 0.0:
+        raise ValueError(f"ds_m = {ds_m!r}; expected > 0 m")
+    n = len(paths)
+    samples = []
+    for i, p in enumerate(paths):
+        s_i = np.append(np.arange(0.0, p.length, ds_m), p.length)
+        pose = np.asarray(p.pose_at(s_i))
+        h = p.altitude_at(s_i) if altitude_fn is None else altitude_fn(i, s_i)
+        samples.append((s_i, pose[:, 0], pose[:, 1], np.asarray(h, dtype=float)))
+    V = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,))
+    iu, ju = np.triu_indices(n, 1) if pairs is None else zip(*pairs)
+    out = []
+    for i, j in zip(iu, ju):
+        si, xi, yi, hi = samples[i]
+        sj, xj, yj, hj = samples[j]
+        dh = np.hypot(xi[:, None] - xj[None, :], yi[:, None] - yj[None, :])
+        dz = np.abs(hi[:, None] - hj[None, :])
+        bad = (dh < separation_m) & (dz < vertical_separation_m)
+        if not bad.any():
+            continue
+        a, b = np.unravel_index(int(np.argmin(np.where(bad, dh, np.inf))), dh.shape)
+        t = min(si[a] / max(V[i], 1.0), sj[b] / max(V[j], 1.0))
+        out.append(Conflict(int(i), int(j), float(t), float(dh[a, b]), float(dz[a, b])))
+    return sorted(out, key=lambda c: (c.t_s, c.i, c.j))
+
+
 def assign_layers(conflicts: list[Conflict], n: int, colours: np.ndarray | None = None,
                   max_colour: np.ndarray | None = None) -> np.ndarray:
     """Greedy colouring of the conflict graph, earliest conflict first: (N,) colour per aircraft
@@ -172,20 +228,26 @@ class StrategicPlan(NamedTuple):
 def plan_layers(paths, start_speed_mps, V_min, V_max, heading_rad, separation_m, vertical_separation_m,
                 climb_angle_rad, horizon_s: float, dt_s: float = 0.5, max_rounds: int = 4,
                 layer_spacing_m: float | None = None,
-                altitude_range_m=(-math.inf, math.inf)) -> StrategicPlan:
+                altitude_range_m=(-math.inf, math.inf), basis: str = "timing") -> StrategicPlan:
     """Detect the conflicts of the nominal plan and resolve them with altitude layers (module docstring).
 
     Parameters
     ----------
     paths : the planned paths (``length``, ``pose_at``, ``altitude_at``, ``h_start_m``, ``h_goal_m``)
-    start_speed_mps : (N,) m/s; V_min, V_max : m/s; heading_rad : the formation heading, rad
+    start_speed_mps : (N,) m/s
+    V_min, V_max : m/s, the formation's speed bounds
+    heading_rad : the formation heading, rad
     separation_m, vertical_separation_m : the separation standard, m
     climb_angle_rad : the flight-path bound of the layer climbs, rad
     horizon_s, dt_s : the prediction's span and step, s
     max_rounds : colourings of the remaining conflicts, at most
     layer_spacing_m : spacing of the layers, m (default: ``vertical_separation_m``)
     altitude_range_m : (lo, hi) every layer stays inside, m
+    basis : {"timing", "space"}, the conflicts of the planned 4-D motion (:func:`find_conflicts`) or
+        of the paths in space, whenever flown (:func:`find_crossings`, sampled every dt_s V_min)
     """
+    if basis not in STRATEGIC_BASES:
+        raise ValueError(f"plan_layers basis = {basis!r}; expected one of {STRATEGIC_BASES}")
     n = len(paths)
     spacing = vertical_separation_m if layer_spacing_m is None else float(layer_spacing_m)
     lo, hi = altitude_range_m
@@ -197,8 +259,16 @@ def plan_layers(paths, start_speed_mps, V_min, V_max, heading_rad, separation_m,
             k += 1
         max_colour[i] = k
     t = np.arange(0.0, horizon_s + dt_s, dt_s)
-    P = predict_positions(paths, start_speed_mps, V_min, V_max, heading_rad, t)
-    predicted = find_conflicts(P, t, separation_m, vertical_separation_m)
+    L = np.array([p.length for p in paths])
+    V, _ = coordinated_arrival_speed(L, np.ones(n, dtype=bool), V_min, V_max, method="numpy")
+
+    def detect(altitude_fn=None):
+        if basis == "space":
+            return find_crossings(paths, dt_s * V_min, separation_m, vertical_separation_m, V, altitude_fn)
+        P = predict_positions(paths, start_speed_mps, V_min, V_max, heading_rad, t, altitude_fn=altitude_fn)
+        return find_conflicts(P, t, separation_m, vertical_separation_m)
+
+    predicted = detect()
     colours = np.zeros(n, dtype=int)
     remaining, rounds = predicted, 0
     while remaining and rounds < max_rounds:
@@ -210,8 +280,7 @@ def plan_layers(paths, start_speed_mps, V_min, V_max, heading_rad, separation_m,
             return layered_altitude(s, p.length, p.h_start_m, p.h_goal_m, p.h_goal_m + offsets[i],
                                     climb_angle_rad)
 
-        P = predict_positions(paths, start_speed_mps, V_min, V_max, heading_rad, t, altitude_fn=alt)
-        remaining = find_conflicts(P, t, separation_m, vertical_separation_m)
+        remaining = detect(alt)
         rounds += 1
     offsets = np.array([layer_offset(int(k)) for k in colours]) * spacing
     return StrategicPlan(offsets.astype(float), predicted, remaining, rounds)

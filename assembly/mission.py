@@ -391,7 +391,7 @@ class Mission:
             paths, X[:, S.V], sc.speeds.V_min_mps, sc.speeds.V_max_mps, sc.formation.heading_rad,
             av.separation_m, av.vertical_separation_m, sc.dubins.max_climb_angle_rad, horizon,
             av.strategic_step_s, av.strategic_rounds, av.layer_spacing_m,
-            self.altitude_range_m)
+            self.altitude_range_m, av.strategic_basis)
         if aircraft is None:
             self.strategic_plan = plan
         events = [(t + 0.0, int(ids[c.i]) + 1, "conflict_predicted",

@@ -28,6 +28,7 @@ from assembly.deconfliction import (
     Conflict,
     assign_layers,
     find_conflicts,
+    find_crossings,
     layer_offset,
     layered_altitude,
     plan_layers,
@@ -211,3 +212,39 @@ def test_a_slow_overtake_is_resolved_by_the_interval_detector_only(detector, res
                          np.array([150.0, 140.0]))
     res = TacticalAvoidance(2, p).step(0.0, X, perfect_beliefs(X), np.ones((2, 2), dtype=bool))
     assert bool(res.active[0]) is resolves and bool(res.active[1]) is resolves
+
+
+def _straight(x0, y0, heading_deg, length_m, h_m=3000.0):
+    a = math.radians(heading_deg)
+    end = (x0 + length_m * math.cos(a), y0 + length_m * math.sin(a), h_m)
+    return plan_path((x0, y0, h_m), a, end, a, 3974.0, math.radians(5.0))
+
+
+@pytest.mark.parametrize("offset_m, dz_m, conflict", [(250.0, 0.0, True), (350.0, 0.0, False),
+                                                     (0.0, 290.0, True), (0.0, 310.0, False)])
+def test_find_crossings_on_parallel_paths_is_the_separation_standard(offset_m, dz_m, conflict):
+    """Two parallel straight paths offset_m apart and dz_m apart vertically, flown at any times: a
+    conflict exactly when both distances are inside the standard (300 m x 300 m)."""
+    paths = [_straight(0.0, 0.0, 0.0, 10000.0), _straight(2000.0, offset_m, 0.0, 10000.0, 3000.0 + dz_m)]
+    found = find_crossings(paths, 50.0, 300.0, 300.0, np.array([150.0, 150.0]))
+    assert bool(found) is conflict
+    if conflict:
+        assert found[0].horizontal_m == pytest.approx(offset_m, abs=1e-6)
+        assert found[0].vertical_m == pytest.approx(dz_m, abs=1e-6)
+
+
+def test_the_space_basis_layers_a_crossing_the_planned_timing_misses():
+    """Two equal-length paths that cross at the origin 47 s apart in planned time (a at 11.3 km of its
+    path, b at 4.2 km): the 4-D (timing) prediction has no conflict; the space basis finds the
+    crossing and puts the two on different layers, which then separate the crossing at any timing."""
+    a = _straight(-8000.0, -8000.0, 45.0, 22627.4)
+    b = _straight(-3000.0, 3000.0, -45.0, 22627.4)
+    args = (np.array([150.0, 150.0]), 130.0, 170.0, 0.0, 300.0, 300.0, math.radians(5.0), 250.0)
+    kw = dict(layer_spacing_m=360.0, altitude_range_m=(2000.0, 4000.0))
+    timing = plan_layers([a, b], *args, **kw)
+    space = plan_layers([a, b], *args, **kw, basis="space")
+    assert timing.predicted == [] and np.all(timing.layers_m == 0.0)
+    assert [(c.i, c.j) for c in space.predicted] == [(0, 1)] and space.predicted[0].horizontal_m < 100.0
+    assert sorted(space.layers_m.tolist()) == [0.0, 360.0] and space.remaining == []
+    with pytest.raises(ValueError, match="basis"):
+        plan_layers([a, b], *args, **kw, basis="both")

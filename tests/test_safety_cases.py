@@ -89,3 +89,17 @@ def test_a_lateral_resolution_that_would_close_the_miss_is_not_flown():
     s = run_mission(CASES / "starboard_closes.toml", fdm="analytic", duration_s=20.0).summary
     assert s["collisions"] == [] and s["min_separation_m"] > s["safety"]["collision_radius_m"]
     assert s["pair_min_separation_m"]["1-3"] == s["min_separation_m"]
+
+
+@pytest.mark.parametrize("basis, predicts", [("timing", False), ("space", True)])
+def test_the_space_basis_predicts_the_crossing_the_timing_missed(basis, predicts):
+    """three_way_crossing.toml: the strategic layer predicted U3-U5, U2-U5 and U4-U5 on the planned
+    timing, not U3-U4, whose paths cross near x = 125 m, y = -538 m; the speed laws then changed the
+    timing. With ``strategic_basis = "space"`` the crossing itself is a conflict, whenever flown."""
+    r = run_mission(CASES / "three_way_crossing.toml", fdm="analytic", duration_s=6.0,  # allocation at 3.6 s
+                    overrides={"avoidance.strategic_basis": basis})
+    ev = r.events
+    predicted = ev[ev["event"] == "conflict_predicted"]
+    pairs = {(int(a), d.split()[1]) for a, d in zip(predicted["aircraft"], predicted["detail"])}
+    assert ((3, "U4") in pairs) is predicts, sorted(pairs)
+    assert {(3, "U5"), (4, "U5")} <= pairs  # both bases find the pairs the plan's timing brings together

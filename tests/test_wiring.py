@@ -606,6 +606,7 @@ CHECKS: dict[tuple[str, str], Check] = {
     ("avoidance", "response_time_s"): Check(10.0, base="encounter"),
     ("avoidance", "strategic"): Check(True, base="encounter", outputs=("events",)),
     ("avoidance", "strategic_step_s"): Check(5.0, base="paper_layered", outputs=("events",)),
+    ("avoidance", "strategic_basis"): Check("space", base="paper_layered", outputs=("events",)),
     ("apf", "b"): Check(2.0e5, base="near"),
     ("apf", "c_m"): Check(200.0, base="near"),
     ("apf", "z_min_m"): Check(300.0, base="near"),

@@ -582,8 +582,13 @@ class AvoidanceParams(Section):
     strategic: bool = param(True, "layered: resolve the predicted conflicts of the plan with altitude layers "
                             "before anyone flies")
     strategic_step_s: float = param(
-        0.5, "layered: time step of the 4-D prediction", unit="s", lo=0.0, hi=10.0,
+        0.5, "layered: time step of the 4-D prediction (the space basis samples the paths every "
+        "strategic_step_s V_min)", unit="s", lo=0.0, hi=10.0,
         lo_open=True)
+    strategic_basis: str = param(
+        "timing", "layered: the strategic layer's conflicts: the planned 4-D motion (timing) or the paths "
+        "in space, whenever flown (space: every pair whose paths cross within the standard is layered "
+        "apart at the crossing; assembly.deconfliction)", choices=("timing", "space"))
     strategic_rounds: int = param(
         4, "layered: colourings of the remaining conflicts, at most", unit="1", lo=1,
         hi=50)
