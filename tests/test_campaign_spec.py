@@ -362,6 +362,10 @@ def test_invalid_draws_are_redrawn_and_recorded(tmp_path):
         assert all(130.0 <= p.values[f"speed_mps_{i}"] <= 170.0 for i in range(1, 6))
     # P(5 speeds valid) = (2/3)^5 = 0.13: most runs needed redraws, and the count is recorded
     assert sum(p.redraws > 0 for p in plan) >= 4
+    # each rejected attempt is counted under its rule (a start speed outside the formation's limits;
+    # these were once all "other")
+    assert all(len(p.redraw_reasons) == p.redraws for p in plan)
+    assert {r for p in plan for r in p.redraw_reasons} == {"start_outside_limits"}
     # the accepted values are the draw of the recorded attempt
     p = plan[0]
     ss = draws.run_seed_sequences(11, 8)[0]

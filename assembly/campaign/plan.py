@@ -18,8 +18,9 @@ sampling), identical across cells and variants; ``runs.csv`` records the number 
 redraws and, in ``redraw_reasons``, why each rejected attempt was rejected
 (:data:`REDRAW_REASONS`: ``start_too_close``, two starts within the ``[safety]`` collision
 radius; ``start_conflict``, two start states that would pass within it inside ``[aircraft]
-start_conflict_horizon_s``; ``other``, any other rule of the scenario). A draw still invalid
-after the last attempt is recorded as status ``invalid``
+start_conflict_horizon_s``; ``start_outside_limits``, a start speed outside [V_min, V_max] or a
+start altitude outside the aircraft data's envelope; ``other``, any other rule of the scenario). A
+draw still invalid after the last attempt is recorded as status ``invalid``
 with the scenario's error as its reason, and is not flown.
 """
 
@@ -33,11 +34,11 @@ import tomli_w
 
 from assembly.campaign import adapter, draws
 from assembly.campaign.spec import CampaignSpec
-from assembly.scenario import START_CONFLICT, START_TOO_CLOSE
+from assembly.scenario import START_CONFLICT, START_OUTSIDE_LIMITS, START_TOO_CLOSE
 
 __all__ = ["PlannedRun", "REDRAW_REASONS", "build_plan", "run_folder_name", "plan_columns", "redraw_reason"]
 
-REDRAW_REASONS = (START_TOO_CLOSE, START_CONFLICT, "other")
+REDRAW_REASONS = (START_TOO_CLOSE, START_CONFLICT, START_OUTSIDE_LIMITS, "other")
 
 
 def redraw_reason(exc: Exception) -> str:

@@ -70,7 +70,7 @@ from simbase.schema import (
 from simbase.units import DEG_TO_RAD
 
 __all__ = [
-    "ScenarioError", "START_TOO_CLOSE", "START_CONFLICT",
+    "ScenarioError", "START_TOO_CLOSE", "START_CONFLICT", "START_OUTSIDE_LIMITS",
     "Scenario", "load_scenario", "resolve_path", "SECTIONS", "scenario_key_table",
     "apply_overrides", "MAX_DURATION_S", "SCENARIO_DIR",
     "RunSettings", "Rates", "AircraftSet", "Speeds", "GroundStationParams", "Formation", "Phases",
@@ -88,7 +88,7 @@ class ScenarioError(ConfigError):
     """A scenario file is missing, unreadable or invalid (one line: file, key, value, expected).
 
     ``kind`` names the rule a few errors break, for the campaigns' redraw reasons:
-    :data:`START_TOO_CLOSE`, :data:`START_CONFLICT`, or "" for every other.
+    :data:`START_TOO_CLOSE`, :data:`START_CONFLICT`, :data:`START_OUTSIDE_LIMITS`, or "" for every other.
     """
 
     def __init__(self, message: str, kind: str = ""):
@@ -98,6 +98,7 @@ class ScenarioError(ConfigError):
 
 START_TOO_CLOSE = "start_too_close"  # two starts within the [safety] collision radius
 START_CONFLICT = "start_conflict"  # two start states would pass within it inside the start horizon
+START_OUTSIDE_LIMITS = "start_outside_limits"  # a start speed or altitude outside the limits
 
 
 # ---------------------------------------------------------------------------- sections
@@ -1057,11 +1058,13 @@ class _Checks:
             if not e.altitude_range_m[0] <= h <= e.altitude_range_m[1]:
                 raise self.err("aircraft", f"position_m[{i}][2]", h,
                                f"a start altitude (aircraft {i + 1}) inside the {ac.models[i]} data's "
-                               f"envelope [{e.altitude_range_m[0]:g}, {e.altitude_range_m[1]:g}] m")
+                               f"envelope [{e.altitude_range_m[0]:g}, {e.altitude_range_m[1]:g}] m",
+                               kind=START_OUTSIDE_LIMITS)
             v = float(ac.speed_mps[i])
             if not sp.V_min_mps <= v <= sp.V_max_mps:
                 raise self.err("aircraft", f"speed_mps[{i}]", v, f"a start speed (aircraft {i + 1}) in "
-                               f"[V_min, V_max] = [{sp.V_min_mps:g}, {sp.V_max_mps:g}] m/s")
+                               f"[V_min, V_max] = [{sp.V_min_mps:g}, {sp.V_max_mps:g}] m/s",
+                               kind=START_OUTSIDE_LIMITS)
         p = ac.position_m
         d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1) + np.eye(n) * 1e18
         i, j = sorted(np.unravel_index(np.argmin(d), d.shape))
