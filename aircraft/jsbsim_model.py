@@ -264,22 +264,32 @@ def _direct_channel(fcs: ET.Element, name: str, norm_inputs: tuple[str, ...], cm
     return ch
 
 
+def _replace_stock_channels(fcs: ET.Element, src: Path, model: str) -> None:
+    """Remove the stock Pitch/Roll/Yaw channels (all three must be there)."""
+    names = {ch.get("name") for ch in fcs.findall("channel")}
+    missing = sorted({"Pitch", "Roll", "Yaw"} - names)
+    if missing:
+        raise ValueError(f"{src}: FCS channels {missing} not found; expected the stock {model} FCS")
+    for ch in list(fcs.findall("channel")):
+        if ch.get("name") in ("Pitch", "Roll", "Yaw"):
+            fcs.remove(ch)
+
+
+def _declare_commands(fcs: ET.Element) -> None:
+    """Declare the radian command properties at the top of the FCS."""
+    for i, cmd in enumerate(CMD_PROPERTY.values()):
+        decl = ET.Element("property", {"value": "0"})
+        decl.text = cmd
+        fcs.insert(i, decl)
+
+
 def _direct_fcs(root: ET.Element, src: Path, limits: SurfaceLimits) -> None:
     """(b): replace the Pitch/Roll/Yaw channels by direct radian channels."""
     fcs = root.find("flight_control")
     if fcs is None:
         raise ValueError(f"{src}: no <flight_control> element")
-    names = {ch.get("name") for ch in fcs.findall("channel")}
-    missing = {"Pitch", "Roll", "Yaw"} - names
-    if missing:
-        raise ValueError(f"{src}: FCS channels {sorted(missing)} not found; expected the stock A4 FCS")
-    for ch in list(fcs.findall("channel")):
-        if ch.get("name") in ("Pitch", "Roll", "Yaw"):
-            fcs.remove(ch)
-    for i, cmd in enumerate(CMD_PROPERTY.values()):
-        decl = ET.Element("property", {"value": "0"})
-        decl.text = cmd
-        fcs.insert(i, decl)
+    _replace_stock_channels(fcs, src, "A4")
+    _declare_commands(fcs)
     rate = limits.surface_rate_rps
     _direct_channel(fcs, "Pitch", ("fcs/elevator-cmd-norm", "fcs/pitch-trim-cmd-norm"),
                     CMD_PROPERTY["elevator"], limits.elevator_min_rad, limits.elevator_max_rad,
@@ -354,17 +364,8 @@ def _direct_fcs_general(root: ET.Element, src: Path, jt: JetType, limits: Surfac
         fcs = ET.Element("flight_control", {"name": f"FCS: {jt.model} direct channels"})
         root.insert(list(root).index(root.find("aerodynamics")), fcs)
     if not jt.fcs_systems:
-        names = {ch.get("name") for ch in fcs.findall("channel")}
-        missing = sorted({"Pitch", "Roll", "Yaw"} - names)
-        if missing:
-            raise ValueError(f"{src}: FCS channels {missing} not found; expected the stock {jt.model} FCS")
-        for ch in list(fcs.findall("channel")):
-            if ch.get("name") in ("Pitch", "Roll", "Yaw"):
-                fcs.remove(ch)
-    for i, cmd in enumerate(CMD_PROPERTY.values()):
-        decl = ET.Element("property", {"value": "0"})
-        decl.text = cmd
-        fcs.insert(i, decl)
+        _replace_stock_channels(fcs, src, jt.model)
+    _declare_commands(fcs)
     bounds = {"elevator": (limits.elevator_min_rad, limits.elevator_max_rad),
               "aileron": (-limits.aileron_max_rad, limits.aileron_max_rad),
               "rudder": (-limits.rudder_max_rad, limits.rudder_max_rad)}
