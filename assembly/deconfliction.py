@@ -147,7 +147,7 @@ def find_conflicts(P: np.ndarray, t_s: np.ndarray, separation_m: float, vertical
 
 
 def find_crossings(paths, ds_m: float, separation_m: float, vertical_separation_m: float, speed_mps,
-                   altitude_fn=None, pairs=None) -> list[Conflict]:
+                   altitude_fn=None) -> list[Conflict]:
     """Every pair (i < j) whose planned paths come closer than ``separation_m`` horizontally at
     points less than ``vertical_separation_m`` apart vertically, at any times (module docstring).
 
@@ -159,7 +159,6 @@ def find_crossings(paths, ds_m: float, separation_m: float, vertical_separation_
     speed_mps : (N,) m/s, each aircraft's planned speed: a conflict's ``t_s`` is the time the earlier
         of the two reaches the crossing, for the order of the colouring
     altitude_fn : ``altitude_fn(i, s)``, aircraft i's altitude at arc lengths s (default: the path's own)
-    pairs : the pairs to check (default: all)
 
     Returns
     -------
@@ -176,9 +175,8 @@ def find_crossings(paths, ds_m: float, separation_m: float, vertical_separation_
         h = p.altitude_at(s_i) if altitude_fn is None else altitude_fn(i, s_i)
         samples.append((s_i, pose[:, 0], pose[:, 1], np.asarray(h, dtype=float)))
     V = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,))
-    iu, ju = np.triu_indices(n, 1) if pairs is None else zip(*pairs)
     out = []
-    for i, j in zip(iu, ju):
+    for i, j in zip(*np.triu_indices(n, 1)):
         si, xi, yi, hi = samples[i]
         sj, xj, yj, hj = samples[j]
         dh = np.hypot(xi[:, None] - xj[None, :], yi[:, None] - yj[None, :])
