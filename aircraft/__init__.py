@@ -24,6 +24,10 @@ only these. They are imported on first use, so ``import aircraft`` is cheap.
 """
 from __future__ import annotations
 
+from simbase.kernel_cache import refresh_once as _refresh_kernel_cache
+
+_refresh_kernel_cache()  # numba's cache in step with the sources, before any kernel loads
+
 _WHERE = {
     "make_fdm": "aircraft.fdm", "FleetFDM": "aircraft.fdm", "FDMError": "aircraft.fdm",
     "TrimError": "aircraft.fdm", "IntervalFDM": "aircraft.fdm",

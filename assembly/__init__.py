@@ -13,6 +13,10 @@ assembly.run`` starts without loading numba or the FDMs):
 """
 from __future__ import annotations
 
+from simbase.kernel_cache import refresh_once as _refresh_kernel_cache
+
+_refresh_kernel_cache()  # numba's cache in step with the sources, before any kernel loads
+
 __all__ = ["run_mission", "MissionResult", "load_scenario", "Scenario", "ScenarioError"]
 
 _WHERE = {"run_mission": "assembly.results", "MissionResult": "assembly.results",
