@@ -15,7 +15,9 @@ the closest approach, e.g. TCAS II; ``detector = "cpa"``), or, with ``detector =
 when the loss-of-separation interval of the two straight-line motions is entered within
 ``lookahead_s`` (the state-based standard, :mod:`assembly.conflict_detection`), or, with
 ``detector = "arcs"``, the same on the constant-turn arcs the aircraft's banks predict
-(:mod:`assembly.turn_prediction`: an aircraft in a turn is predicted on its arc, not its tangent).
+(:mod:`assembly.turn_prediction`: an aircraft in a turn is predicted on its arc, not its tangent),
+or, with ``detector = "intent"``, the same on each aircraft's stated plan (its path segment and
+planned altitude, :mod:`assembly.onboard.intent`, as its messages carry them) where it flies one.
 The resolution, against the most urgent conflict:
 
 * vertical first: the aircraft in conflict with each other spread vertically, at
@@ -44,15 +46,26 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from aircraft import S
-from assembly.conflict_detection import conflicts, loss_intervals
-from assembly.turn_prediction import arc_loss_intervals
+from assembly.conflict_detection import conflicts, loss_interval_scalar, loss_intervals
+from assembly.onboard.intent import INTENT
+from assembly.turn_prediction import (
+    arc_loss_intervals,
+    arc_loss_intervals_kernel,
+    arc_sample_times,
+    plan_loss_intervals,
+    plan_loss_intervals_kernel,
+)
 
-__all__ = ["relative_motion", "closest_approach", "Resolution", "TacticalAvoidance"]
+__all__ = ["DETECTORS", "relative_motion", "closest_approach", "Detection", "detect", "detect_kernel",
+           "Resolution", "TacticalAvoidance"]
 
 _IV, _IALPHA, _ITHETA, _IPSI = int(S.V), int(S.alpha), int(S.theta), int(S.psi)
+_IX, _IY, _IH = int(S.x), int(S.y), int(S.h)
+DETECTORS = ("cpa", "intervals", "arcs", "intent")  # ``[avoidance] detector``; codes in detect_kernel
 
 
 def velocity(X: np.ndarray) -> np.ndarray:
@@ -116,6 +129,159 @@ def _turn_widens_miss(X: np.ndarray, Xh: np.ndarray, i: int, live: list, turn_ra
     return float(_horizontal_miss(r, vj - turned).min()) > float(_horizontal_miss(r, vj - vi).min())
 
 
+class Detection(NamedTuple):
+    """What the tactical layer predicts in one guidance step, each (N, N) (row i: aircraft i's view)."""
+
+    t_act_s: np.ndarray  # time left to act: to the closest approach (cpa) or to the entry (intervals, arcs)
+    d_h_m: np.ndarray  # horizontal distance at the 3-D closest approach of the straight-line motions
+    d_z_m: np.ndarray  # signed vertical distance then (j above i > 0)
+    close: np.ndarray  # bool: the horizontal geometry alone is a threat (the resolution is kept while it is)
+    conflict: np.ndarray  # bool: a conflict
+
+
+def detect(X: np.ndarray, Xh: np.ndarray, known: np.ndarray, separation_m: float,
+           vertical_separation_m: float, lookahead_s: float, detector: str, arc_step_s: float,
+           method: str = "numba", intent: np.ndarray | None = None, heading_tolerance_rad: float = 0.0,
+           track_tolerance_m: float = 0.0) -> Detection:
+    """Every aircraft's conflicts with the aircraft it knows of, by ``detector`` (module docstring).
+
+    ``"cpa"``: the closest approach inside the horizon, horizontally closer than the standard,
+    and vertically at that instant; the time to act is t_cpa. ``"intervals"``: the
+    loss-of-separation interval entered inside the horizon (:mod:`assembly.conflict_detection`),
+    the horizontal one alone for the threat; the time to act is the time to the entry.
+    ``"arcs"``: the same on the constant-turn arcs each aircraft's bank predicts
+    (:mod:`assembly.turn_prediction`), for its own motion and every belief. ``"intent"``: the
+    same on each aircraft's stated intent where it is used, the arcs otherwise.
+
+    Parameters
+    ----------
+    X : (N, 12) own states
+    Xh : (N, N, 12) beliefs (row i: what i knows of every j)
+    known : (N, N) bool, the aircraft each one knows of
+    separation_m : float, m, the horizontal standard
+    vertical_separation_m : float, m, the vertical standard
+    lookahead_s : float, s, the horizon
+    detector : {"cpa", "intervals", "arcs"}
+    arc_step_s : float, s, the sampling of the arcs (read by ``"arcs"`` and ``"intent"``)
+    method : {"numba", "numpy"}, the compiled call (:func:`detect_kernel`) or the numpy reference
+    intent : (N, N, INTENT.size), optional, row i: the intents aircraft i knows (the diagonal its
+        own; :mod:`assembly.onboard.intent`); read by ``"intent"`` (None: nobody states one)
+    heading_tolerance_rad : float, rad, ``"intent"``: an intent is used within this heading error
+    track_tolerance_m : float, m, ``"intent"``: and within this distance of its segment
+
+    Returns
+    -------
+    Detection
+    """
+    if detector not in DETECTORS:
+        raise ValueError(f"detect detector = {detector!r}; expected one of {DETECTORS}")
+    R, H, T = float(separation_m), float(vertical_separation_m), float(lookahead_s)
+    n = X.shape[0]
+    if intent is None or detector != "intent":  # nobody states an intent, or the detector reads none
+        intent = np.full((n, n, INTENT.size) if detector == "intent" else (0, 0, INTENT.size), np.nan)
+    if method == "numba":
+        t = arc_sample_times(T, arc_step_s) if detector in ("arcs", "intent") else np.zeros(2)
+        return Detection(*detect_kernel(
+            np.ascontiguousarray(X, dtype=float), np.ascontiguousarray(Xh, dtype=float),
+            np.ascontiguousarray(known, dtype=np.bool_), R, H, T, DETECTORS.index(detector), t,
+            np.ascontiguousarray(intent, dtype=float), float(heading_tolerance_rad),
+            float(track_tolerance_m)))
+    if method != "numpy":
+        raise ValueError(f"detect method = {method!r}; expected 'numba' or 'numpy'")
+    t_cpa, d_h, d_z = closest_approach(X, Xh)
+    if detector == "cpa":
+        close = known & (t_cpa > 0.0) & (t_cpa < T) & (d_h < R)
+        np.fill_diagonal(close, False)
+        return Detection(t_cpa, d_h, d_z, close, close & (np.abs(d_z) < H))
+    if detector == "arcs":
+        both = arc_loss_intervals(X, Xh, R, H, T, arc_step_s)
+        horizontal = arc_loss_intervals(X, Xh, R, math.inf, T, arc_step_s)
+    elif detector == "intent":
+        tol = (heading_tolerance_rad, track_tolerance_m)
+        both = plan_loss_intervals(X, Xh, intent, R, H, T, arc_step_s, *tol)
+        horizontal = plan_loss_intervals(X, Xh, intent, R, math.inf, T, arc_step_s, *tol)
+    else:
+        r, v = relative_motion(X, Xh)
+        both = loss_intervals(r, v, R, H)
+        horizontal = loss_intervals(r, v, R, math.inf)
+    close = known & conflicts(horizontal, T)
+    np.fill_diagonal(close, False)
+    conflict = close & conflicts(both, T)
+    t_act = np.maximum(np.where(conflict, both.t_in_s, horizontal.t_in_s), 0.0)
+    return Detection(t_act, d_h, d_z, close, conflict)
+
+
+@numba.njit(cache=True)
+def _velocity_row(x):
+    """:func:`velocity` of one state (12,), compiled: (north, east, up) m/s."""
+    V, g, psi = x[_IV], x[_ITHETA] - x[_IALPHA], x[_IPSI]
+    return V * math.cos(g) * math.cos(psi), V * math.cos(g) * math.sin(psi), V * math.sin(g)
+
+
+@numba.njit(cache=True)
+def detect_kernel(X, Xh, known, R, H, T, detector, t_arc, intent, heading_tol, track_tol):
+    """numba twin of :func:`detect`: (t_act, d_h, d_z, close, conflict), each (N, N).
+
+    Parameters
+    ----------
+    X : (N, 12) own states
+    Xh : (N, N, 12) beliefs
+    known : (N, N) bool
+    R : float, m, the horizontal standard
+    H : float, m, the vertical standard
+    T : float, s, the horizon
+    detector : int, the index of the detector in :data:`DETECTORS`
+    t_arc : (K + 1,) s, the arcs' sample times (read by ``"arcs"`` and ``"intent"``)
+    intent : (N, N, INTENT.size), the intents each aircraft knows (read by ``"intent"``)
+    heading_tol : float, rad, ``"intent"``'s heading tolerance
+    track_tol : float, m, ``"intent"``'s distance tolerance
+    """
+    n = X.shape[0]
+    t_act = np.empty((n, n))
+    d_h = np.empty((n, n))
+    d_z = np.empty((n, n))
+    close = np.zeros((n, n), dtype=np.bool_)
+    conflict = np.zeros((n, n), dtype=np.bool_)
+    if detector == 2:
+        both = arc_loss_intervals_kernel(X, Xh, R, H, t_arc)
+        horizontal = arc_loss_intervals_kernel(X, Xh, R, np.inf, t_arc)
+    elif detector == 3:
+        both = plan_loss_intervals_kernel(X, Xh, intent, R, H, t_arc, heading_tol, track_tol)
+        horizontal = plan_loss_intervals_kernel(X, Xh, intent, R, np.inf, t_arc, heading_tol, track_tol)
+    else:  # not read: typed for numba
+        both = horizontal = (t_act, t_act, t_act, t_act)
+    for i in range(n):
+        vix, viy, viz = _velocity_row(X[i])
+        for j in range(n):
+            rx, ry, rz = Xh[i, j, _IX] - X[i, _IX], Xh[i, j, _IY] - X[i, _IY], Xh[i, j, _IH] - X[i, _IH]
+            vjx, vjy, vjz = _velocity_row(Xh[i, j])
+            vx, vy, vz = vjx - vix, vjy - viy, vjz - viz
+            vv = vx * vx + vy * vy + vz * vz
+            tc = -(rx * vx + ry * vy + rz * vz) / vv if vv > 1e-9 else 0.0
+            tc = max(tc, 0.0)
+            if i == j:
+                tc, d_h[i, j], d_z[i, j] = np.inf, np.inf, 0.0
+            else:
+                d_h[i, j], d_z[i, j] = math.hypot(rx + vx * tc, ry + vy * tc), rz + vz * tc
+            if detector == 0:
+                c = i != j and known[i, j] and 0.0 < tc < T and d_h[i, j] < R
+                close[i, j] = c
+                conflict[i, j] = c and abs(d_z[i, j]) < H
+                t_act[i, j] = tc
+                continue
+            if detector >= 2:
+                b_in, b_out = both[0][i, j], both[1][i, j]
+                h_in, h_out = horizontal[0][i, j], horizontal[1][i, j]
+            else:
+                b_in, b_out, _, _ = loss_interval_scalar(rx, ry, rz, vx, vy, vz, R, H)
+                h_in, h_out, _, _ = loss_interval_scalar(rx, ry, rz, vx, vy, vz, R, np.inf)
+            c = i != j and known[i, j] and h_in < h_out and h_out > 0.0 and h_in < T
+            close[i, j] = c
+            conflict[i, j] = c and b_in < b_out and b_out > 0.0 and b_in < T
+            t_act[i, j] = max(b_in if conflict[i, j] else h_in, 0.0)
+    return t_act, d_h, d_z, close, conflict
+
+
 class Resolution(NamedTuple):
     """The tactical layer's changes to the commands of one guidance step, each (N,)."""
 
@@ -136,11 +302,17 @@ class TacticalAvoidance:
     params : AvoidanceParams (``separation_m``, ``vertical_separation_m``, ``resolution_spread_m``,
         ``lookahead_s``, ``resolution_climb_angle_rad``, ``resolution_turn_rad``, ``sense_tolerance_m``,
         ``clear_hold_s``, ``response_time_s``) with the derived defaults resolved
+    method : {"numba", "numpy"}, the detection's compiled call or its numpy reference (:func:`detect`)
     """
 
-    def __init__(self, n: int, params):
+    def __init__(self, n: int, params, method: str = "numba"):
+        if method not in ("numba", "numpy"):
+            raise ValueError(f"TacticalAvoidance method = {method!r}; expected 'numba' or 'numpy'")
         self.n = int(n)
         self.p = params
+        self.method = method
+        self._quiet = Resolution(np.zeros(self.n, dtype=bool), np.zeros(self.n), np.zeros(self.n), [],
+                                 np.zeros(self.n))
         self.against: list[set[int]] = [set() for _ in range(self.n)]
         self.order: list[list[int]] = [[] for _ in range(self.n)]  # i's group, bottom to top
         self.target_h_m = np.full(self.n, np.nan)
@@ -170,41 +342,17 @@ class TacticalAvoidance:
         return (float(np.mean(h_belief[order]))
                 + (rank - 0.5 * (len(order) - 1)) * self.p.resolution_spread_m)
 
-    def _detect(self, X: np.ndarray, Xh: np.ndarray, known: np.ndarray):
-        """(time to act (N, N) s, horizontal and vertical distance at the closest approach (N, N) m,
-        the horizontal geometry alone a threat (N, N) bool, a conflict (N, N) bool), by ``detector``.
-
-        ``"cpa"``: the closest approach inside the horizon, horizontally closer than the standard,
-        and vertically at that instant; the time to act is t_cpa. ``"intervals"``: the
-        loss-of-separation interval entered inside the horizon (:mod:`assembly.conflict_detection`),
-        the horizontal one alone for the threat; the time to act is the time to the entry.
-        ``"arcs"``: the same on the constant-turn arcs each aircraft's bank predicts
-        (:mod:`assembly.turn_prediction`), for its own motion and every belief.
-        Either way a vertical manoeuvre does not change the horizontal threat, so a resolution is
-        kept while it lasts.
-        """
+    def _detect(self, X: np.ndarray, Xh: np.ndarray, known: np.ndarray, intent=None) -> Detection:
+        """:func:`detect` with the layer's parameters. Either way a vertical manoeuvre does not
+        change the horizontal threat, so a resolution is kept while it lasts."""
         p = self.p
-        t_cpa, d_h, d_z = closest_approach(X, Xh)
-        if p.detector == "cpa":
-            close = known & (t_cpa > 0.0) & (t_cpa < p.lookahead_s) & (d_h < p.separation_m)
-            np.fill_diagonal(close, False)
-            return t_cpa, d_h, d_z, close, close & (np.abs(d_z) < p.vertical_separation_m)
-        if p.detector == "arcs":
-            both = arc_loss_intervals(X, Xh, p.separation_m, p.vertical_separation_m, p.lookahead_s,
-                                      p.arc_step_s, method="numba")
-            horizontal = arc_loss_intervals(X, Xh, p.separation_m, math.inf, p.lookahead_s, p.arc_step_s,
-                                            method="numba")
-        else:
-            r, v = relative_motion(X, Xh)
-            both = loss_intervals(r, v, p.separation_m, p.vertical_separation_m, method="numba")
-            horizontal = loss_intervals(r, v, p.separation_m, math.inf, method="numba")
-        close = known & conflicts(horizontal, p.lookahead_s)
-        np.fill_diagonal(close, False)
-        conflict = close & conflicts(both, p.lookahead_s)
-        t_act = np.maximum(np.where(conflict, both.t_in_s, horizontal.t_in_s), 0.0)
-        return t_act, d_h, d_z, close, conflict
+        return detect(X, Xh, known, p.separation_m, p.vertical_separation_m, p.lookahead_s, p.detector,
+                      p.arc_step_s, method=self.method, intent=intent,
+                      heading_tolerance_rad=p.intent_heading_tolerance_rad,
+                      track_tolerance_m=p.intent_track_tolerance_m)
 
-    def step(self, t: float, X: np.ndarray, Xh: np.ndarray, known: np.ndarray) -> Resolution:
+    def step(self, t: float, X: np.ndarray, Xh: np.ndarray, known: np.ndarray,
+             intent: np.ndarray | None = None) -> Resolution:
         """One guidance step: conflicts predicted from what each aircraft knows, resolutions started,
         widened, kept or ended.
 
@@ -214,12 +362,15 @@ class TacticalAvoidance:
         X : (N, 12) own states
         Xh : (N, N, 12) beliefs
         known : (N, N) bool, the aircraft each one knows of (heard, within R_c or through G1)
+        intent : (N, N, INTENT.size), optional, the intents each one knows (``detector = "intent"``)
         """
         p = self.p
         n = self.n
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
-        t_cpa, d_h, d_z, close, conflict = self._detect(X, Xh, known)
+        t_cpa, d_h, d_z, close, conflict = self._detect(X, Xh, known, intent)
+        if not conflict.any() and not any(self.against):  # nobody resolves: the phase laws as they are
+            return self._quiet._replace(events=[])
         events = []
         h = X[:, int(S.h)]
         climb = np.zeros(n)

@@ -30,8 +30,9 @@ COMPLETE        with the desired offsets compressed loose -> tight over the comp
 Every piece has a numpy reference ``name`` and a numba twin ``name_kernel``; the
 ``method`` of :class:`FleetGuidance` picks one path for the whole step. On the numba path
 steps (3)-(5), after the phase machine, are one compiled call
-(:func:`assembly.guidance_kernel.command_step_kernel`) while every aircraft is a member and the
-tactical layer is off; the pieces run one by one otherwise.
+(:func:`assembly.guidance_kernel.command_step_kernel`) while every aircraft is a member, with
+the layered method's tactical resolution (one compiled detection call,
+:func:`assembly.avoidance.detect_kernel`) handed in; the pieces run one by one otherwise.
 
 After a loss (:meth:`FleetGuidance.set_members`) only the survivors are members: the
 reference speed counts them, the time-coordinated arrival and the tight laws run on them
@@ -53,6 +54,7 @@ from assembly import path_following as pf
 from assembly.apf import blend_velocity
 from assembly.avoidance import TacticalAvoidance
 from assembly.onboard import coordination as coord
+from assembly.onboard import intent as intent_mod
 from assembly.phases import Phase, PhaseMachine
 from assembly.slot_assignment import assign_slots
 from simbase.angles import clip_scalar as _clip
@@ -65,6 +67,7 @@ __all__ = ["FleetGuidance", "GuidanceOutput", "right_of_way_force", "blend_field
 _PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
 _ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
 _IV, _IALPHA, _IPHI, _IPSI = int(S.V), int(S.alpha), int(S.phi), int(S.psi)
+_INTENT = slice(coord.COORD.segment_kind, coord.COORD.segment_kind + intent_mod.INTENT.size)  # in an entry
 _IX, _IH = int(S.x), int(S.h)
 _CREM, _CSPEED = coord.COORD.remaining_m, coord.COORD.speed_mps
 _CPHASE, _CARR = coord.COORD.phase, coord.COORD.arrival_s
@@ -385,10 +388,13 @@ class FleetGuidance:
         f = scenario.formation
         self.frame = consensus.track_frame(f.track_point_a_m, f.track_point_b_m)
         self.tactical = None  # the layered method's in-flight layer (assembly.avoidance)
+        self._segments = None  # detector "intent": the paths' segments (assembly.onboard.intent)
+        self._states_intent = False
         if av.method == "layered":
             self.avoidance = av.resolved(scenario.apf.z_min_m, scenario.topology.comm_radius_m, self.V_min,
                                          self.V_max)
-            self.tactical = TacticalAvoidance(self.n, self.avoidance)
+            self.tactical = TacticalAvoidance(self.n, self.avoidance, method=method)
+            self._states_intent = self.avoidance.detector == "intent"
         self._zeros4 = np.zeros((self.n, 4))
         self._nan_n = np.full(self.n, np.nan)
         self.members = np.ones(self.n, dtype=bool)  # the aircraft in the formation (all until a loss)
@@ -407,6 +413,8 @@ class FleetGuidance:
 
             self._command_params = pack_command_params(self)
             self._command_step_kernel = command_step_kernel
+            self._no_resolution = (np.zeros(self.n, dtype=np.bool_), np.zeros(self.n), np.zeros(self.n),
+                                   np.zeros(self.n))
         self._all_known = np.ones((self.n, self.n), dtype=np.bool_)
         self._zeros33 = np.zeros((self.n, self.n, 3))
         self._V_h_tables: dict[int, np.ndarray] = {}
@@ -443,6 +451,8 @@ class FleetGuidance:
         self.tight_offsets_m = np.asarray(self.sc.formation.tight_offsets_m, dtype=float)[a]
         self._slots_pending = self.sc.formation.tight_slots == "positions"
         self.tracks = pf.build_tracks(paths, self.sc.path_following.sample_step_m, altitude_profiles)
+        if self._states_intent:
+            self._segments = intent_mod.segment_table(paths)
         ends = np.array([p.end for p in paths])
         self.points_m = np.column_stack([ends[:, 0], ends[:, 1], [p.h_goal_m for p in paths]])
         self._s_prev = None
@@ -475,6 +485,8 @@ class FleetGuidance:
         have = any(p is not None for p in self.profiles)
         self.tracks = pf.build_tracks(self.paths, self.sc.path_following.sample_step_m,
                                       self.profiles if have else None)
+        if self._states_intent:
+            self._segments = intent_mod.segment_table(self.paths)
         if self._s_prev is not None:
             self._s_prev = self._s_prev.copy()
             self._s_prev[idx] = 0.0
@@ -575,6 +587,8 @@ class FleetGuidance:
             self.follow = fc
             remaining = fc.remaining_m
             dP = P - self.points_m
+            if self._segments is not None:  # the intent each aircraft states in its entry (detector intent)
+                self._state_intent(X, fc)
             events += mach.update(t, X, remaining, np.sqrt(np.einsum("ij,ij->i", dP, dP)), frame=self.frame,
                                   relay=self.relay)
             if self._slots_pending and np.isfinite(mach.tight_start_own_s[self.members]).any():
@@ -595,10 +609,10 @@ class FleetGuidance:
     def commands(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, known, V0, step):
         """Steps (3)-(5) of :meth:`step` after the phase machine: the commands from the phases.
 
-        The fused compiled call while every aircraft is a member and the tactical layer is off,
-        the pieces one by one otherwise. Row i is formed from row i of every input and from
-        aircraft i's rows of the guidance's own state (its coordination table, its compression
-        clock, its resolution): what ``assembly.onboard.paper_law`` relies on.
+        The fused compiled call while every aircraft is a member (the tactical layer's resolution
+        computed first and handed in), the pieces one by one otherwise. Row i is formed from row i
+        of every input and from aircraft i's rows of the guidance's own state (its coordination
+        table, its compression clock, its resolution): what ``assembly.onboard.paper_law`` relies on.
 
         Parameters
         ----------
@@ -616,9 +630,13 @@ class FleetGuidance:
         -------
         (cmd (N, 4), T_star (N,) s, the tactical layer's events)
         """
-        if self._command_params is not None and self._all and self.tactical is None:
-            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step)
-            return cmd, T_star, []
+        if self._command_params is not None and self._all:
+            res = None
+            if self.tactical is not None:  # the resolutions first: they read the states, not the laws
+                res = self._tactical_step(t, X, Xh, A if known is None else known)
+            cmd, T_star = self._commands_fused(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step,
+                                               res)
+            return cmd, T_star, ([] if res is None else res.events)
         return self._commands_piecewise(t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, known, V0, step)
 
     def _reference_speeds(self, n_members: int) -> np.ndarray:
@@ -706,9 +724,10 @@ class FleetGuidance:
                               V0, step, method=method)
         return cmd, T_star, res_events
 
-    def _commands_fused(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step):
+    def _commands_fused(self, t, ph, have, n_arr, V_h, fc, X, A, F, th0, Xh, heard, V0, step, res=None):
         """:meth:`_commands_piecewise` in one compiled call (:mod:`assembly.guidance_kernel`), for the
-        whole fleet without the tactical layer: returns (cmd, T_star (N,))."""
+        whole fleet, with the tactical layer's resolution ``res`` of this step (None: the layer is
+        off): returns (cmd, T_star (N,))."""
         if Xh is None:
             from assembly.topology import perfect_beliefs
 
@@ -727,15 +746,36 @@ class FleetGuidance:
             ph, have, np.ascontiguousarray(n_arr, dtype=np.int64), np.ascontiguousarray(V_h, dtype=float),
             bank, head, fpa, float(t), self.machine.table, self.members, self.machine.same_tables, X, A,
             np.ascontiguousarray(Xh, dtype=float), known, off, th0, self._standby, F, slew,
-            V0 if slew else self._zeros_n, float(step), self._command_params)
+            V0 if slew else self._zeros_n, float(step), self._command_params,
+            *(self._no_resolution if res is None else (res.active, res.climb_rad, res.turn_rad, res.sense)))
         return cmd, T_star
+
+    def _tactical_step(self, t: float, X: np.ndarray, Xh, known: np.ndarray):
+        """The tactical layer's step (:meth:`assembly.avoidance.TacticalAvoidance.step`) on the
+        beliefs (None: a perfect network), the aircraft each one knows of (nonzero entries) and,
+        for the ``intent`` detector, the intents in each one's coordination table."""
+        from assembly.topology import perfect_beliefs
+
+        intent = self.machine.table[:, :, _INTENT] if self._states_intent else None
+        return self.tactical.step(t, X, perfect_beliefs(X) if Xh is None else Xh, np.asarray(known) != 0,
+                                  intent)
+
+    def _state_intent(self, X: np.ndarray, fc) -> None:
+        """Write each aircraft's flight intent (:func:`assembly.onboard.intent.own_intent`: its path
+        segment, its planned altitude a look-ahead ahead or its resolution's target) into its own
+        coordination-table entry, which its next message carries (module ``assembly.onboard.intent``)."""
+        av, tr, mach = self.avoidance, self.tracks, self.machine
+        following = (mach.phase == _PA) & self.members
+        ahead = np.maximum(X[:, _IV], 1.0) * av.lookahead_s
+        q = intent_mod.own_intent(self._segments, fc.s_m, tr.s, tr.h, ahead, following,
+                                  self.tactical.target_h_m, av.resolution_climb_angle_rad, method=self.method)
+        d = np.arange(self.n)
+        mach.table[d, d, _INTENT] = q
 
     def _resolve(self, t: float, X: np.ndarray, Xh, known: np.ndarray, law: np.ndarray):
         """The tactical layer (:mod:`assembly.avoidance`) on the phase laws: the flight-path angle of
         a vertical resolution, a starboard turn of the commanded direction for a lateral one."""
-        from assembly.topology import perfect_beliefs
-
-        res = self.tactical.step(t, X, perfect_beliefs(X) if Xh is None else Xh, np.asarray(known) != 0)
+        res = self._tactical_step(t, X, Xh, known)
         if not res.active.any():
             return law, res.events, res
         law = law.copy()

@@ -23,9 +23,11 @@ kernels (``name_kernel`` of each piece), so it computes what the piecewise step 
 ``tests/test_guidance_equivalence.py`` checks the whole step against the numpy references
 at 1e-12. The scenario's constants go in once, as one vector declared by :data:`COMMAND_PARAMS`.
 
-It serves the fleet while all aircraft are members and the layered method's tactical layer
-is off; the step falls back to the piecewise path otherwise (a loss: the tight laws run on
-the survivors' sub-arrays; the tactical layer: it edits the laws before the field).
+With the layered method, the tactical layer's resolution of the step (computed first, from the
+states and beliefs alone: :class:`assembly.avoidance.TacticalAvoidance`) goes in as four (N,)
+arrays and edits the phase laws before the field, as the piecewise step does. It serves the fleet
+while all aircraft are members; the step falls back to the piecewise path otherwise (a loss: the
+tight laws run on the survivors' sub-arrays).
 """
 from __future__ import annotations
 
@@ -50,6 +52,7 @@ COMMAND_PARAMS = Layout("fleet command parameters", [
     ("climb_limit_rad", 1), ("altitude_tau_s", 1), ("wings_level", 1), ("standby_field", 1),
     ("right_of_way_gain", 1), ("cap_fraction", 1), ("V_lo_mps", 1), ("V_hi_mps", 1),
     ("max_flight_path_rad", 1),
+    ("resolution_owns_vertical", 1),  # 1: a resolving aircraft's field never pushes it into its group
 ])
 _L = COMMAND_PARAMS
 _VMIN, _VMAX, _VPLAN, _COORD = _L.V_min_mps, _L.V_max_mps, _L.V_plan_mps, _L.coordinated
@@ -61,6 +64,7 @@ _ORIGIN, _EX, _PSIL, _THL = _L.track_origin_m, _L.track_e_x, _L.track_psi_rad, _
 _CLIMB, _TAU, _WINGS, _SBF = _L.climb_limit_rad, _L.altitude_tau_s, _L.wings_level, _L.standby_field
 _GAIN, _FRAC, _VLO, _VHI, _MAXFP = (_L.right_of_way_gain, _L.cap_fraction, _L.V_lo_mps, _L.V_hi_mps,
                                     _L.max_flight_path_rad)
+_OWNV = _L.resolution_owns_vertical
 
 _PA, _HOLD = int(Phase.POINT_ASSEMBLY), int(Phase.HOLDING)
 _ACC, _TIGHT = int(Phase.ACCOMPANYING), int(Phase.TIGHT)
@@ -90,6 +94,7 @@ def pack_command_params(guidance) -> np.ndarray:
         "standby_field": gd.standby_field, "right_of_way_gain": guidance.right_of_way_gain,
         "cap_fraction": guidance.cap_fraction, "V_lo_mps": guidance.V_lo, "V_hi_mps": guidance.V_hi,
         "max_flight_path_rad": guidance.max_flight_path_rad,
+        "resolution_owns_vertical": sc.avoidance.resolution_owns_vertical,
     }
     for name in COMMAND_PARAMS.names:
         p[COMMAND_PARAMS.slice(name)] = vals[name]
@@ -114,8 +119,41 @@ def _arrival_row(table, i, t, members, arrived):
 
 
 @numba.njit(cache=True)
+def _apply_resolution(law, Fm, active, climb, turn, sense, owns_vertical):
+    """The tactical layer's resolution on the phase laws (``FleetGuidance._resolve`` and the field's
+    vertical part in ``_commands_piecewise``): the flight-path angle of a vertical resolution; a
+    starboard turn of the commanded direction (held by a path-following aircraft, whose bank
+    command then goes); with ``owns_vertical``, no vertical push of the field against the spread.
+    Returns (law, Fm), copies where changed."""
+    n = active.shape[0]
+    any_active = False
+    for i in range(n):
+        any_active = any_active or active[i]
+    if not any_active:
+        return law, Fm
+    law = law.copy()
+    for i in range(n):
+        if not active[i]:
+            continue
+        law[2, i] = climb[i]
+        if turn[i] > 0.0:
+            law[4, i] += turn[i]
+            if np.isnan(law[3, i]):  # a path-following aircraft holds the turned direction
+                law[3, i], law[1, i] = law[4, i], 0.0
+            else:
+                law[3, i] += turn[i]
+    if owns_vertical:
+        Fm = Fm.copy()
+        for i in range(n):
+            if active[i] and Fm[i, 2] * sense[i] <= 0.0:
+                Fm[i, 2] = 0.0
+    return law, Fm
+
+
+@numba.njit(cache=True)
 def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, t, table, members, same_rows, X, A, Xh,
-                        known, offsets, th0, standby, F, slew, V0, step, pk):
+                        known, offsets, th0, standby, F, slew, V0, step, pk, res_active, res_climb, res_turn,
+                        res_sense):
     """The commands of one guidance step from the phases: see the module docstring.
 
     Parameters
@@ -144,6 +182,11 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, t, table, mem
     V0 : (N,) previous speed command (m/s)
     step : float, the speed command's largest change (m/s)
     pk : (COMMAND_PARAMS.size,) the scenario's constants
+    res_active : (N,) bool, the aircraft resolving a conflict (the tactical layer's
+        :class:`assembly.avoidance.Resolution`; all False when the layer is off)
+    res_climb : (N,) the flight-path angle of a resolving aircraft (rad)
+    res_turn : (N,) its heading offset to starboard (rad, 0: no turn)
+    res_sense : (N,) +1 / -1 / 0: above / below its group's mean altitude, or the middle one
 
     Returns
     -------
@@ -208,6 +251,7 @@ def command_step_kernel(ph, have, n_arrived, V_h, bank, head, fpa, t, table, mem
                                        pk[_LIMD], pk[_LIMPSI], pk[_LIMTH])
     law, Fm = phase_laws_kernel(ph, have, standby[0], standby[1], standby[2], X, pk[_CLIMB], pk[_TAU], bank,
                                 head, fpa, V_arr, V_acc, tc, th0, F, pk[_WINGS] != 0.0, pk[_SBF] != 0.0)
+    law, Fm = _apply_resolution(law, Fm, res_active, res_climb, res_turn, res_sense, pk[_OWNV] != 0.0)
     V_law = np.empty(n)
     for i in range(n):  # a negative speed command is the slowest speed before the field (guidance.step)
         V_law[i] = pk[_VLO] if law[0, i] < 0.0 else law[0, i]

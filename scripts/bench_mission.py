@@ -4,6 +4,7 @@ Run from the repository root (on a quiet machine: the load average is printed wi
 figures)::
 
     python -m scripts.bench_mission [--repeat 3] [--duration S] [--no-jsbsim] [--no-profile] [--no-law]
+        [--no-layered]
 
 In one process:
 
@@ -25,7 +26,12 @@ In one process:
    leader-follower law) on the analytic paper mission: the wall time of ``LawFleet.observe`` + ``decide`` (the
    own states and inboxes built, the law called, its commands checked) and of the law's own
    ``step`` calls, per guidance step per aircraft, and the mission's real-time factor beside
-   the built-in laws'; then the same for the paper's method written as a law (:data:`PAPER_LAW`).
+   the built-in laws'; then the same for the paper's method written as a law (:data:`PAPER_LAW`);
+5. the layered method (``[avoidance] method = "layered"``: the strategic and tactical layers)
+   against the paper's on the analytic paper mission: the best wall and CPU time of ``--repeat``
+   runs of each in this process, and the wall time ``summary.json`` reports for ``--repeat``
+   fresh ``python -m assembly.run --no-plots`` processes of each (what a user sees; the
+   processes alternate, so a change of the machine's load falls on both), and their ratios.
 
 The missions write no files (``Mission.run(None)``); their wall time is the summary's
 (from start-up to the end of the loop), as in ``python -m assembly.run --no-plots``. The
@@ -36,10 +42,15 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import json
 import os
 import pstats
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 from assembly.mission import Mission, MissionOptions
 from assembly.scenario import load_scenario
@@ -149,6 +160,36 @@ def law_cost(sc, duration_s: float, law: str = LAW) -> dict:
     return {"fleet_us": spent["fleet"] * per, "law_us": spent["law"] * per, "summary": s}
 
 
+def layered_cost(sc, duration_s: float, repeat: int) -> dict:
+    """The layered method against the paper's on the analytic mission: {method: (best in-process wall s,
+    best in-process CPU s, median fresh-process wall s from summary.json)}."""
+    from assembly.scenario import apply_overrides, scenario_from_document
+
+    out = {}
+    scs = {m: scenario_from_document(apply_overrides(sc.document, {"avoidance.method": m}), sc.path)
+           for m in ("paper", "layered")}
+    for s in scs.values():
+        _run(s, "analytic", min(duration_s, 10.0))  # warm-up: the layer's kernels
+    runs: dict[str, list] = {m: [] for m in scs}
+    for _ in range(repeat):
+        for m, s in scs.items():
+            runs[m].append(_run(s, "analytic", duration_s))
+    fresh: dict[str, list] = {m: [] for m in scs}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeat):
+            for m in scs:
+                out_dir = Path(tmp) / f"{m}{k}"
+                cmd = [sys.executable, "-m", "assembly.run", "--fdm", "analytic", "--no-plots", "--quiet",
+                       "--set", f'avoidance.method="{m}"', "--duration", f"{duration_s:g}",
+                       "--out", str(out_dir)]
+                subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+                fresh[m].append(json.loads((out_dir / "summary.json").read_text())["wall_time_s"])
+    for m in scs:
+        out[m] = (min(s["wall_time_s"] for s in runs[m]), min(s["cpu_time_s"] for s in runs[m]),
+                  statistics.median(fresh[m]))
+    return out
+
+
 def print_profile(title: str, total: dict, wall: float) -> None:
     spent = sum(total.values())
     print(f"\n{title}: cProfile (cumulative time of each layer's entry points), {spent:.2f} s in "
@@ -164,6 +205,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-jsbsim", action="store_true")
     ap.add_argument("--no-profile", action="store_true")
     ap.add_argument("--no-law", action="store_true", help="skip the user-law measurement")
+    ap.add_argument("--no-layered", action="store_true", help="skip the layered method's cost")
     args = ap.parse_args(argv)
     sc = load_scenario("paper")
     dur = sc.duration_s if args.duration is None else args.duration
@@ -199,6 +241,14 @@ def main(argv=None) -> int:
                   f"LawFleet.observe + decide, of which {c['law_us']:.0f} us in the law's own step; the "
                   f"analytic mission {c['summary']['realtime_factor']:.0f}x real time (built-in laws: "
                   f"{max(rtf):.0f}x)")
+
+    if not args.no_layered:
+        c = layered_cost(sc, dur, args.repeat)
+        (pw, pc, pf), (lw, lc, lf) = c["paper"], c["layered"]
+        print(f"layered method against the paper's (analytic): in process best {lw:.2f} s against {pw:.2f} s "
+              f"wall ({lw / pw:.2f}x), CPU {lc:.2f} s against {pc:.2f} s ({lc / pc:.2f}x); fresh processes "
+              f"(summary.json, median of {args.repeat}) {lf:.2f} s against {pf:.2f} s ({lf / pf:.2f}x); "
+              f"target <= 1.2x")
 
     if not args.no_profile:
         print_profile("analytic mission", *profile(sc, "analytic", dur))

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from aircraft import S
-from assembly.avoidance import TacticalAvoidance, closest_approach
+from assembly.avoidance import TacticalAvoidance, closest_approach, detect
 from assembly.deconfliction import (
     Conflict,
     assign_layers,
@@ -36,6 +36,7 @@ from assembly.deconfliction import (
 )
 from assembly.dubins import plan_path
 from assembly.scenario import AvoidanceParams
+from assembly.topology import perfect_beliefs
 
 
 def _state(x, y, h, V, psi, gamma=0.0):
@@ -248,3 +249,33 @@ def test_the_space_basis_layers_a_crossing_the_planned_timing_misses():
     assert sorted(space.layers_m.tolist()) == [0.0, 360.0] and space.remaining == []
     with pytest.raises(ValueError, match="basis"):
         plan_layers([a, b], *args, **kw, basis="both")
+
+
+@pytest.mark.parametrize("detector", ["cpa", "intervals", "arcs"])
+def test_the_compiled_detection_matches_its_numpy_reference(detector):
+    """``detect`` method="numba" (one compiled call per guidance step) against the numpy reference on
+    random fleets of 2-9 aircraft packed within a few separation standards, with noisy beliefs and
+    partial knowledge: the same conflicts and threats, times and distances at 1e-9."""
+    rng = np.random.default_rng(23)
+    hits = 0
+    for _ in range(60):
+        n = int(rng.integers(2, 10))
+        X = np.zeros((n, 12))
+        X[:, int(S.V)] = rng.uniform(120.0, 180.0, n)
+        X[:, int(S.psi)] = rng.uniform(-np.pi, np.pi, n)
+        X[:, int(S.phi)] = rng.uniform(-0.6, 0.6, n)
+        X[:, int(S.theta)] = rng.uniform(-0.1, 0.15, n)
+        X[:, int(S.alpha)] = rng.uniform(0.0, 0.08, n)
+        X[:, [int(S.x), int(S.y)]] = rng.uniform(-2500.0, 2500.0, (n, 2))
+        X[:, int(S.h)] = 3000.0 + rng.uniform(-300.0, 300.0, n)
+        Xh = perfect_beliefs(X) + rng.normal(size=(n, n, 12)) * 0.01
+        Xh[np.arange(n), np.arange(n)] = X
+        known = rng.uniform(size=(n, n)) < 0.8
+        args = (X, Xh, known, 300.0, 300.0, 25.0, detector, 0.25)
+        a, b = detect(*args, method="numba"), detect(*args, method="numpy")
+        for name in ("close", "conflict"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        for name in ("t_act_s", "d_h_m", "d_z_m"):
+            assert np.allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-9), name
+        hits += int(a.conflict.sum())
+    assert hits > 20  # the draws hold conflicts to agree on

@@ -168,6 +168,12 @@ STEP_VARIANTS = {
     "paper_laws": {"guidance.arrival_speed": "paper", "guidance.accompany_lateral": "wings_level",
                    "guidance.track_error_form": "formation_centre", "guidance.standby_field": True},
     "imperfect_beliefs": {},
+    # the tactical layer: its resolution computed first and handed to the fused call
+    "layered": {"avoidance.method": "layered"},
+    "layered_arcs": {"avoidance.method": "layered", "avoidance.detector": "arcs"},
+    "layered_intent": {"avoidance.method": "layered", "avoidance.detector": "intent"},
+    "layered_cpa": {"avoidance.method": "layered", "avoidance.detector": "cpa",
+                    "avoidance.resolution_owns_vertical": False},
 }
 
 
@@ -185,7 +191,7 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
     X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
     p = kf.KinematicParams(bank_limit_rad=np.radians(35.0))
     G1, n, rng = sc.g1_matrix(), sc.n, np.random.default_rng(7)
-    seen = set()
+    seen, resolutions = set(), 0
     for k in range(int(600.0 / 0.1)):
         t = 0.1 * k
         if k == 10:
@@ -200,6 +206,7 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
         out = {m: g.step(t, X, topo.A, F, Xh=Xh, heard=heard) for m, g in gs.items()}
         a, b = out["numba"], out["numpy"]
         assert a.events == b.events, t
+        resolutions += sum(e[2] == "resolution_start" for e in a.events)
         assert close(a.cmd, b.cmd, rtol=1e-12, atol=1e-9), (t, a.cmd - b.cmd)
         assert close(a.T_star_s, b.T_star_s) and np.array_equal(a.V_h_mps, b.V_h_mps)
         assert close(a.remaining_m, b.remaining_m)
@@ -210,6 +217,8 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
             break
     if variant != "imperfect_beliefs":  # the noisy beliefs need not settle the formation in 600 s
         assert seen == {int(q) for q in Phase}, seen
+    if variant.startswith("layered"):  # the paper's 2-3 encounter is resolved, on both paths alike
+        assert resolutions > 0
 
 
 @SIZES

@@ -162,22 +162,25 @@ def test_the_tactical_layer_resolves_the_turning_encounter_on_arcs_only(detector
     assert res.active.tolist() == [resolves, resolves]
 
 
-def test_the_arc_step_reaches_the_tactical_prediction(monkeypatch):
-    """``[avoidance] arc_step_s`` is the step the tactical layer samples the arcs at."""
+@pytest.mark.parametrize("method", ["numba", "numpy"])
+def test_the_arc_step_reaches_the_tactical_prediction(monkeypatch, method):
+    """``[avoidance] arc_step_s`` is the step the tactical layer samples the arcs at, on the compiled
+    detection (its sample times) and on the numpy reference (both of its arc predictions)."""
     import assembly.avoidance as av
 
     seen = []
-    real = av.arc_loss_intervals
+    name = "arc_sample_times" if method == "numba" else "arc_loss_intervals"
+    real = getattr(av, name)
 
-    def spy(X, Xh, R_m, H_m, lookahead_s, step_s, method="numpy"):
-        seen.append(step_s)
-        return real(X, Xh, R_m, H_m, lookahead_s, step_s, method=method)
+    def spy(*args, **kwargs):
+        seen.append(args[-1] if method == "numba" else args[5])
+        return real(*args, **kwargs)
 
-    monkeypatch.setattr(av, "arc_loss_intervals", spy)
+    monkeypatch.setattr(av, name, spy)
     p = AvoidanceParams(detector="arcs", arc_step_s=0.5).resolved(150.0, 1800.0, 130.0, 170.0)
     X = _turning_encounter()
-    TacticalAvoidance(2, p).step(0.0, X, perfect_beliefs(X), np.ones((2, 2), dtype=bool))
-    assert seen == [0.5, 0.5]
+    TacticalAvoidance(2, p, method=method).step(0.0, X, perfect_beliefs(X), np.ones((2, 2), dtype=bool))
+    assert seen == ([0.5] if method == "numba" else [0.5, 0.5])
     sc = load_scenario("paper", {"avoidance.method": "layered", "avoidance.detector": "arcs",
                                  "avoidance.arc_step_s": 0.5})
     assert (sc.avoidance.detector, sc.avoidance.arc_step_s) == ("arcs", 0.5)

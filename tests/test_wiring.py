@@ -737,6 +737,10 @@ OWN_TESTS = {
     ("avoidance", "strategic_rounds"): "test_strategic_rounds_reach_the_layer_planner",
     # a sampling step of the arc prediction: tests/test_turn_prediction.py spies on the step used
     ("avoidance", "arc_step_s"): "test_turn_prediction.test_the_arc_step_reaches_the_tactical_prediction",
+    ("avoidance", "intent_heading_tolerance_deg"):
+        "test_intent.test_the_intent_tolerances_reach_the_tactical_prediction",
+    ("avoidance", "intent_track_tolerance_m"):
+        "test_intent.test_the_intent_tolerances_reach_the_tactical_prediction",
     # acts only while a resolution meets the field, minutes into a dispersed draw: tests/test_safety_cases.py
     ("avoidance", "resolution_owns_vertical"):
         "test_safety_cases.test_the_field_pushing_a_resolving_aircraft_vertically_is_what_collided",

@@ -23,9 +23,11 @@ tight_start_s      s        when k started the compression (TIGHT; NaN: not yet)
 position_m         m (3)    k's position x north, y east, h up
 velocity_mps       m/s (3)  k's velocity vector (:func:`assembly.onboard.navigation.velocity`)
 speed_mps          m/s      k's speed V (the settle and completion tests)
+segment_kind ...   (8)      k's flight intent: its path segment and planned altitude
+                            (:data:`assembly.onboard.intent.INTENT`; NaN: none stated)
 =================  =======  ====================================================================
 
-An entry is 12 float64 values, 96 bytes; a table is 96 N bytes.
+An entry is 20 float64 values, 160 bytes; a table is 160 N bytes.
 
 Merging keeps the newest stamp (:func:`merge`): an older report never overwrites a newer one,
 so a table converges to the newest that can have arrived, whatever the order of delivery.
@@ -39,6 +41,7 @@ import numba
 import numpy as np
 
 from aircraft import S
+from assembly.onboard.intent import INTENT
 from assembly.onboard.navigation import velocity
 from simbase.layout import Layout
 
@@ -48,6 +51,7 @@ __all__ = ["COORD", "ENTRY_BYTES", "Inbox", "empty_table", "write_own", "broadca
 COORD = Layout("coordination entry", [
     ("stamp_s", 1), ("arrival_s", 1), ("phase", 1), ("remaining_m", 1), ("tight_start_s", 1),
     ("position_m", 3), ("velocity_mps", 3), ("speed_mps", 1),
+    *((name, INTENT.slice(name).stop - INTENT.slice(name).start) for name in INTENT.names),
 ])
 ENTRY_BYTES = 8 * COORD.size  # float64 fields
 _STAMP, _ARR, _PHASE, _REM, _TSTART = (COORD.stamp_s, COORD.arrival_s, COORD.phase, COORD.remaining_m,

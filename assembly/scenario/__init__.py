@@ -548,11 +548,21 @@ class AvoidanceParams(Section):
         "the horizon (intervals, the state-based standard) or separation at the closest approach inside it "
         "(cpa, the detector of earlier versions; "
         "assembly.conflict_detection), or the intervals of the constant-turn arcs each aircraft's bank "
-        "predicts (arcs, assembly.turn_prediction)", choices=("cpa", "intervals", "arcs"))
+        "predicts (arcs, assembly.turn_prediction), or of each aircraft's stated plan where it flies one: "
+        "its path segment and planned altitude, carried in its messages (intent, assembly.onboard.intent; "
+        "the arcs otherwise)", choices=("cpa", "intervals", "arcs", "intent"))
     arc_step_s: float = param(
         0.25, "layered, detector arcs: the sampling of the predicted arcs (each arc flown as chords this "
         "long: at most a step^2 / 8 off it, a the centripetal acceleration)", unit="s", lo=0.0, hi=2.0,
         lo_open=True)
+    intent_heading_tolerance_rad: float = param(
+        20.0 * DEG, "layered, detector intent: a stated path segment is used only while the aircraft's "
+        "heading is within this of the segment's tangent at its position (beyond: it has left its path, "
+        "and is predicted on its bank's arc)", unit="rad", file_unit="deg", lo=0.0, hi=90.0 * DEG,
+        lo_open=True)
+    intent_track_tolerance_m: float = param(
+        100.0, "layered, detector intent: ... and while it is within this of the segment (the circle of a "
+        "turn, the line of a straight segment)", unit="m", lo=0.0, lo_open=True)
     resolution_spread_m: float | None = param(
         None, "layered: altitude step between the members of a tactical conflict group (above the vertical "
         "standard, so that altitude-hold errors at the crossing do not lose it)", unit="m", lo=0.0,
