@@ -4,7 +4,7 @@ What each check verifies:
 
 * the construction: the planned Dubins paths of every encounter meet in space and time (the
   4-D prediction of :mod:`assembly.deconfliction` brings the pair within 50 m), at the stated
-  crossing angle;
+  crossing angle (the turning encounter: at half its turn, while aircraft 1 turns);
 * ``paper``: each encounter's minimum separation is the one recorded in
   ``tests/reference/encounters.json`` (within 2 m), and where it is below z_min the record
   says the paper's method collides there;
@@ -32,7 +32,7 @@ from assembly.scenario.encounters import encounter, encounter_geometry
 
 REFERENCE = Path(__file__).parent / "reference" / "encounters.json"
 CASES = [("crossing", 30), ("crossing", 60), ("crossing", 90), ("crossing", 120), ("crossing", 150),
-         ("head_on", None), ("overtaking", None), ("convergence3", 120)]
+         ("head_on", None), ("overtaking", None), ("convergence3", 120), ("turning", 90)]
 IDS = [k if a is None else f"{k}_{a}" for k, a in CASES]
 
 
@@ -65,10 +65,14 @@ def test_planned_paths_meet_in_space_and_time(kind, angle):
             if kind == "convergence3" or (i, j) == (0, 1):
                 d = np.linalg.norm(P[i] - P[j], axis=1)
                 assert d.min() < 50.0, f"U{i + 1}-U{j + 1} pass {d.min():.0f} m apart: not an encounter"
-    if kind in ("crossing", "head_on"):
+    if kind in ("crossing", "head_on", "turning"):
         _, headings, _, _ = encounter_geometry(kind, None if angle is None else math.radians(angle))
         expected = 180.0 if angle is None else angle
-        assert math.degrees(headings[0] - headings[1]) == pytest.approx(expected, abs=1e-9)
+        if kind == "turning":  # aircraft 1 is half-way through its turn at the crossing
+            assert math.degrees(headings[1] - headings[0]) == pytest.approx(expected, abs=1e-9)
+            expected = 0.5 * angle
+        else:
+            assert math.degrees(headings[0] - headings[1]) == pytest.approx(expected, abs=1e-9)
         k = int(np.argmin(np.linalg.norm(P[0] - P[1], axis=1)))
         v = np.diff(P[:, k - 1:k + 1, :2], axis=1)[:, 0]
         between = math.degrees(math.acos(np.dot(v[0], v[1]) / np.linalg.norm(v[0]) / np.linalg.norm(v[1])))

@@ -17,6 +17,11 @@ are known in closed form, and the aircraft reach the conflict point at the same 
 * ``convergence3``: the crossing pair at theta plus a third aircraft flying straight up the
   axis through C, its point placed so that its path is as long as the pair's: all three are at
   C at the same moment.
+* ``turning``: a crossing during a turn. Aircraft 1 flies straight on heading -theta, then a
+  starboard turn of theta at the planning radius onto the formation heading, ending at its point;
+  C is the middle of the turn, where it heads -theta/2. Aircraft 2 flies straight up the axis
+  through C to a point as far beyond C as aircraft 1's (R theta / 2): both paths are as long, so
+  both are at C at the same moment, aircraft 1 banked and crossing at theta/2.
 
 Every aircraft starts ``approach_m`` before the conflict point, at the same altitude and
 speed, with the ground station's link lossless (so that every aircraft starts its path at the
@@ -34,7 +39,7 @@ from simbase.schema import Section, param
 
 __all__ = ["KINDS", "EncounterParams", "encounter", "encounter_geometry"]
 
-KINDS = ("crossing", "head_on", "overtaking", "convergence3")
+KINDS = ("crossing", "head_on", "overtaking", "convergence3", "turning")
 G0 = 9.80665
 
 
@@ -106,6 +111,23 @@ def encounter_geometry(kind: str, angle_rad: float | None = None, p: EncounterPa
             headings.insert(1, 0.0)
             points.insert(1, np.array([after, 0.0]))
         return np.array(starts), np.array(headings), np.array(points), p.approach_m / p.speed_mps
+    if kind == "turning":
+        if angle_rad is None or not 0.0 < angle_rad <= math.pi:
+            raise ValueError(f"encounter turning: angle = {angle_rad!r}; expected 0 < angle <= 180 deg")
+        R = _turn_radius(p)
+        half = 0.5 * angle_rad * R  # the arc from C to the turn's end
+        straight = p.approach_m - half
+        if straight <= 0.0:
+            raise ValueError(f"encounter turning: approach_m = {p.approach_m:g} m; expected more than half "
+                             f"the turn, {half:.0f} m")
+        # a starboard turn's centre is R to the right of the heading; C (heading -angle/2) at the origin
+        centre = R * np.array([math.sin(0.5 * angle_rad), math.cos(0.5 * angle_rad)])
+        arc_start = centre + R * np.array([-math.sin(angle_rad), -math.cos(angle_rad)])
+        arc_end = centre + np.array([0.0, -R])
+        u = np.array([math.cos(angle_rad), -math.sin(angle_rad)])
+        starts = np.array([arc_start - straight * u, [-p.approach_m, 0.0]])
+        points = np.array([arc_end, [half, 0.0]])
+        return starts, np.array([-angle_rad, 0.0]), points, p.approach_m / p.speed_mps
     if kind == "overtaking":
         L2 = p.trail_path_m
         L1 = L2 + p.trail_gap_m + p.trail_spacing_m
@@ -131,7 +153,7 @@ def encounter(kind: str, angle_deg: float | None = None, method: str = "layered"
     Parameters
     ----------
     kind : one of :data:`KINDS`
-    angle_deg : crossing angle theta, deg (``crossing`` and ``convergence3``)
+    angle_deg : crossing angle theta, deg (``crossing`` and ``convergence3``; ``turning``: the turn)
     method : "paper" or "layered"
     p : EncounterParams
     """
