@@ -188,6 +188,11 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
     al = allocation.allocate_paper(sc.aircraft.position_m, sc.aircraft.yaw_rad, pts, f.heading_rad, R,
                                    sc.dubins.max_climb_angle_rad, fixed=sc.allocation.fixed)
     gs = {m: FleetGuidance(sc, method=m) for m in ("numba", "numpy")}
+    if sc.avoidance.detector in ("arcs", "intent"):
+        # the arcs' numpy reference is a Python loop over pairs and chords (minutes for a mission);
+        # its agreement with the kernel is tests/test_avoidance.py's and tests/test_intent.py's:
+        # here the piecewise step detects on the kernel, and the fused resolution is what is compared
+        gs["numpy"].tactical.method = "numba"
     X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
     p = kf.KinematicParams(bank_limit_rad=np.radians(35.0))
     G1, n, rng = sc.g1_matrix(), sc.n, np.random.default_rng(7)
