@@ -66,6 +66,8 @@ __all__ = ["DETECTORS", "relative_motion", "closest_approach", "Detection", "det
 _IV, _IALPHA, _ITHETA, _IPSI = int(S.V), int(S.alpha), int(S.theta), int(S.psi)
 _IX, _IY, _IH = int(S.x), int(S.y), int(S.h)
 DETECTORS = ("cpa", "intervals", "arcs", "intent")  # ``[avoidance] detector``; codes in detect_kernel
+_PREDICTED_ON = {"intervals": "on straight lines", "arcs": "on the banks' arcs",
+                 "intent": "on the stated intents"}
 
 
 def velocity(X: np.ndarray) -> np.ndarray:
@@ -391,10 +393,15 @@ class TacticalAvoidance:
                                                   float(math.hypot(d_h[i, j], d_z[i, j])))
                 worst = min(new, key=lambda j: t_cpa[i, j])
                 names = ", ".join(f"U{j + 1}" for j in sorted(new))
+                if p.detector == "cpa":
+                    what = (f"predicted closest approach to U{worst + 1} {d_h[i, worst]:.0f} m horizontally, "
+                            f"{d_z[i, worst]:+.0f} m vertically in {t_cpa[i, worst]:.1f} s")
+                else:  # the time is the detector's entry into the loss; the distances the straight lines'
+                    what = (f"loss of separation with U{worst + 1} predicted in {t_cpa[i, worst]:.1f} s "
+                            f"({_PREDICTED_ON[p.detector]}); straight-line closest approach "
+                            f"{d_h[i, worst]:.0f} m horizontally, {d_z[i, worst]:+.0f} m vertically")
                 events.append((t, int(i) + 1, "resolution_start" if fresh else "resolution_widened",
-                               f"against {names}: to {self.target_h_m[i]:.0f} m; predicted closest approach "
-                               f"to U{worst + 1} {d_h[i, worst]:.0f} m horizontally, {d_z[i, worst]:+.0f} m "
-                               f"vertically in {t_cpa[i, worst]:.1f} s"))
+                               f"against {names}: to {self.target_h_m[i]:.0f} m; {what}"))
             if self.against[i]:  # the target follows the group's altitudes (a fixed point once spread)
                 h_belief = Xh[i, :, int(S.h)].copy()
                 h_belief[i] = h[i]

@@ -1,4 +1,5 @@
-"""One line on the terminal when numba compiles kernels: the first run of a fresh checkout.
+"""One line on the terminal when numba compiles kernels: the first run of a fresh checkout, or the
+first after an edit of the sources (which removes every cached kernel, :mod:`simbase.kernel_cache`).
 
 The project's kernels are ``numba.njit(cache=True)``: the first call in a checkout compiles
 them into ``__pycache__`` (tens of seconds in all), every later run loads them. Without a
@@ -8,8 +9,8 @@ not when it is loaded from the cache, and writes :data:`MESSAGE` once, at the fi
 
 ``python -m assembly.run`` passes the message of :class:`simbase.kernel_warmup.Warmup`: the
 notice with the expected time (:func:`notice_text`) on a first run, when the run's kernels are
-not cached, and no message otherwise, so a later run that compiles a kernel or two (after an
-edit, or for a feature such as wind) says nothing.
+not cached, and no message otherwise, so a later run that compiles a kernel or two (for a
+feature such as wind) says nothing.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from numba.core import event
 
 __all__ = ["MESSAGE", "notice_text", "CompileNotice", "compile_notice"]
 
-MESSAGE = "compiling kernels (first run only: numba caches them in __pycache__)"
+MESSAGE = "compiling kernels (first run after an install or an edit: numba caches them in __pycache__)"
 
 
 def notice_text(expected_s: float | None) -> str:
@@ -39,7 +40,8 @@ def notice_text(expected_s: float | None) -> str:
     if expected_s is None:
         return MESSAGE
     about = max(5, 5 * math.ceil(expected_s / 5.0))
-    return f"compiling kernels (first run only, about {about} s: numba caches them in __pycache__)"
+    return (f"compiling kernels (first run after an install or an edit, about {about} s: numba caches them "
+            "in __pycache__)")
 
 
 class CompileNotice(event.Listener):

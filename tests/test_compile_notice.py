@@ -110,7 +110,7 @@ def test_a_first_run_compiles_each_kernel_once(tmp_path):
 
 def test_the_notice_says_how_long():
     assert notice_text(None) == MESSAGE
-    assert "about 15 s" in notice_text(12.3) and "first run only" in notice_text(12.3)
+    assert "about 15 s" in notice_text(12.3) and "first run after an install or an edit" in notice_text(12.3)
     out = io.StringIO()
     with compile_notice(out, message=None) as quiet:
         numba.njit(lambda x: x - 1)(2)

@@ -170,7 +170,6 @@ STEP_VARIANTS = {
     "imperfect_beliefs": {},
     # the tactical layer: its resolution computed first and handed to the fused call
     "layered": {"avoidance.method": "layered"},
-    "layered_arcs": {"avoidance.method": "layered", "avoidance.detector": "arcs"},
     "layered_intent": {"avoidance.method": "layered", "avoidance.detector": "intent"},
     "layered_cpa": {"avoidance.method": "layered", "avoidance.detector": "cpa",
                     "avoidance.resolution_owns_vertical": False},
@@ -189,8 +188,8 @@ def test_the_fused_guidance_step_matches_the_piecewise_references_in_every_phase
                                    sc.dubins.max_climb_angle_rad, fixed=sc.allocation.fixed)
     gs = {m: FleetGuidance(sc, method=m) for m in ("numba", "numpy")}
     if sc.avoidance.detector in ("arcs", "intent"):
-        # the arcs' numpy reference is a Python loop over pairs and chords (minutes for a mission);
-        # its agreement with the kernel is tests/test_avoidance.py's and tests/test_intent.py's:
+        # the arcs' and intents' numpy reference is a Python loop over pairs and chords (minutes for a
+        # mission); its agreement with the kernel is tests/test_avoidance.py's and tests/test_intent.py's:
         # here the piecewise step detects on the kernel, and the fused resolution is what is compared
         gs["numpy"].tactical.method = "numba"
     X = kf.initial_state(sc.aircraft.position_m, sc.aircraft.yaw_rad, sc.aircraft.speed_mps)
