@@ -62,6 +62,7 @@ _IPHI, _ITHETA, _IALPHA, _IPSI = int(S.phi), int(S.theta), int(S.alpha), int(S.p
 _KIND, _CEN, _RAD, _END = (INTENT.segment_kind, INTENT.segment_centre_m, INTENT.segment_radius_m,
                            INTENT.segment_end_m)
 _HPLAN, _CLIMB = INTENT.planned_altitude_m, INTENT.planned_climb_rad
+_INTENT_SIZE = INTENT.size
 _HALF_PI, _TWO_PI = 0.5 * math.pi, 2.0 * math.pi
 
 
@@ -392,28 +393,6 @@ def _pair_kernel(own, oth, t, R, H):
 
 
 @numba.njit(cache=True)
-def arc_loss_intervals_kernel(X, Xh, R, H, t):
-    """numba twin of :func:`arc_loss_intervals` on the sample times ``t`` (K+1,): (t_in, t_out, t_cpa,
-    d_cpa), each (N, N)."""
-    n = X.shape[0]
-    m = t.shape[0]
-    t_in = np.full((n, n), np.inf)
-    t_out = np.full((n, n), -np.inf)
-    t_cpa = np.zeros((n, n))
-    d_cpa = np.full((n, n), np.inf)
-    own = np.empty((m, 3))
-    oth = np.empty((m, 3))
-    for i in range(n):
-        _arc_track(X[i], t, own)
-        for j in range(n):
-            if i == j:
-                continue
-            _arc_track(Xh[i, j], t, oth)
-            t_in[i, j], t_out[i, j], t_cpa[i, j], d_cpa[i, j] = _pair_kernel(own, oth, t, R, H)
-    return t_in, t_out, t_cpa, d_cpa
-
-
-@numba.njit(cache=True)
 def plan_loss_intervals_kernel(X, Xh, intent, R, H, t, heading_tol, track_tol):
     """numba twin of :func:`plan_loss_intervals` on the sample times ``t`` (K+1,): (t_in, t_out, t_cpa,
     d_cpa), each (N, N)."""
@@ -433,3 +412,11 @@ def plan_loss_intervals_kernel(X, Xh, intent, R, H, t, heading_tol, track_tol):
             _plan_track_kernel(Xh[i, j], intent[i, j], t, heading_tol, track_tol, oth)
             t_in[i, j], t_out[i, j], t_cpa[i, j], d_cpa[i, j] = _pair_kernel(own, oth, t, R, H)
     return t_in, t_out, t_cpa, d_cpa
+
+
+@numba.njit(cache=True)
+def arc_loss_intervals_kernel(X, Xh, R, H, t):
+    """numba twin of :func:`arc_loss_intervals` on the sample times ``t`` (K+1,): (t_in, t_out, t_cpa,
+    d_cpa), each (N, N); :func:`plan_loss_intervals_kernel` with no intent stated."""
+    n = X.shape[0]
+    return plan_loss_intervals_kernel(X, Xh, np.full((n, n, _INTENT_SIZE), np.nan), R, H, t, 0.0, 0.0)
