@@ -125,15 +125,19 @@ def arc_loss_intervals(X: np.ndarray, Xh: np.ndarray, R_m: float, H_m: float, lo
                                                         float(R_m), float(H_m), t))
     if method != "numpy":
         raise ValueError(f"arc_loss_intervals method = {method!r}; expected 'numpy' or 'numba'")
-    n = X.shape[0]
-    own = arc_positions(X, t)  # (N, K+1, 3)
-    other = arc_positions(Xh, t)  # (N, N, K+1, 3)
+    return _sampled_intervals(arc_positions(X, t), arc_positions(Xh, t), t, R_m, H_m)
+
+
+def _sampled_intervals(own: np.ndarray, other: np.ndarray, t: np.ndarray, R: float,
+                       H: float) -> LossIntervals:
+    """LossIntervals (N, N) of the sampled own positions (N, K+1, 3) against the others' (N, N, K+1, 3)."""
+    n = own.shape[0]
     r = other - own[:, None, :, :]
     out = [np.full((n, n), np.inf), np.full((n, n), -np.inf), np.zeros((n, n)), np.full((n, n), np.inf)]
     for i in range(n):
         for j in range(n):
             if i != j:
-                for q, val in enumerate(_pair(r[i, j], t, R_m, H_m)):
+                for q, val in enumerate(_pair(r[i, j], t, R, H)):
                     out[q][i, j] = val
     return LossIntervals(*out)
 
@@ -246,18 +250,10 @@ def plan_loss_intervals(X: np.ndarray, Xh: np.ndarray, intent: np.ndarray, R_m: 
             float(heading_tolerance_rad), float(track_tolerance_m)))
     if method != "numpy":
         raise ValueError(f"plan_loss_intervals method = {method!r}; expected 'numpy' or 'numba'")
-    n = X.shape[0]
-    d = np.arange(n)
+    d = np.arange(X.shape[0])
     own = plan_positions(X, intent[d, d], t, heading_tolerance_rad, track_tolerance_m)
     other = plan_positions(Xh, intent, t, heading_tolerance_rad, track_tolerance_m)
-    r = other - own[:, None, :, :]
-    out = [np.full((n, n), np.inf), np.full((n, n), -np.inf), np.zeros((n, n)), np.full((n, n), np.inf)]
-    for i in range(n):
-        for j in range(n):
-            if i != j:
-                for q, val in enumerate(_pair(r[i, j], t, R_m, H_m)):
-                    out[q][i, j] = val
-    return LossIntervals(*out)
+    return _sampled_intervals(own, other, t, R_m, H_m)
 
 
 def _pair(r: np.ndarray, t: np.ndarray, R: float, H: float) -> tuple:
