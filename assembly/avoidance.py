@@ -52,6 +52,7 @@ import numpy as np
 from aircraft import S
 from assembly.conflict_detection import conflicts, loss_interval_scalar, loss_intervals
 from assembly.onboard.intent import INTENT
+from assembly.onboard.navigation import velocity, velocity_kernel
 from assembly.turn_prediction import (
     arc_loss_intervals,
     arc_loss_intervals_kernel,
@@ -68,14 +69,6 @@ _IX, _IY, _IH = int(S.x), int(S.y), int(S.h)
 DETECTORS = ("cpa", "intervals", "arcs", "intent")  # ``[avoidance] detector``; codes in detect_kernel
 _PREDICTED_ON = {"intervals": "on straight lines", "arcs": "on the banks' arcs",
                  "intent": "on the stated intents"}
-
-
-def velocity(X: np.ndarray) -> np.ndarray:
-    """(..., 3) velocity [north, east, up] from V, psi and gamma = theta - alpha of states (..., 12)."""
-    V = X[..., _IV]
-    g = X[..., _ITHETA] - X[..., _IALPHA]
-    return np.stack([V * np.cos(g) * np.cos(X[..., _IPSI]), V * np.cos(g) * np.sin(X[..., _IPSI]),
-                     V * np.sin(g)], axis=-1)
 
 
 def relative_motion(X: np.ndarray, Xh: np.ndarray):
@@ -134,7 +127,7 @@ def _turn_widens_miss(X: np.ndarray, Xh: np.ndarray, i: int, live: list, turn_ra
 class Detection(NamedTuple):
     """What the tactical layer predicts in one guidance step, each (N, N) (row i: aircraft i's view)."""
 
-    t_act_s: np.ndarray  # time left to act: to the closest approach (cpa) or to the entry (intervals, arcs)
+    t_act_s: np.ndarray  # time left to act: to the closest approach (cpa) or to the entry (the others)
     d_h_m: np.ndarray  # horizontal distance at the 3-D closest approach of the straight-line motions
     d_z_m: np.ndarray  # signed vertical distance then (j above i > 0)
     close: np.ndarray  # bool: the horizontal geometry alone is a threat (the resolution is kept while it is)
@@ -163,7 +156,7 @@ def detect(X: np.ndarray, Xh: np.ndarray, known: np.ndarray, separation_m: float
     separation_m : float, m, the horizontal standard
     vertical_separation_m : float, m, the vertical standard
     lookahead_s : float, s, the horizon
-    detector : {"cpa", "intervals", "arcs"}
+    detector : {"cpa", "intervals", "arcs", "intent"}
     arc_step_s : float, s, the sampling of the arcs (read by ``"arcs"`` and ``"intent"``)
     method : {"numba", "numpy"}, the compiled call (:func:`detect_kernel`) or the numpy reference
     intent : (N, N, INTENT.size), optional, row i: the intents aircraft i knows (the diagonal its
@@ -214,13 +207,6 @@ def detect(X: np.ndarray, Xh: np.ndarray, known: np.ndarray, separation_m: float
 
 
 @numba.njit(cache=True)
-def _velocity_row(x):
-    """:func:`velocity` of one state (12,), compiled: (north, east, up) m/s."""
-    V, g, psi = x[_IV], x[_ITHETA] - x[_IALPHA], x[_IPSI]
-    return V * math.cos(g) * math.cos(psi), V * math.cos(g) * math.sin(psi), V * math.sin(g)
-
-
-@numba.njit(cache=True)
 def detect_kernel(X, Xh, known, R, H, T, detector, t_arc, intent, heading_tol, track_tol):
     """numba twin of :func:`detect`: (t_act, d_h, d_z, close, conflict), each (N, N).
 
@@ -252,12 +238,12 @@ def detect_kernel(X, Xh, known, R, H, T, detector, t_arc, intent, heading_tol, t
         horizontal = plan_loss_intervals_kernel(X, Xh, intent, R, np.inf, t_arc, heading_tol, track_tol)
     else:  # not read: typed for numba
         both = horizontal = (t_act, t_act, t_act, t_act)
+    v_own = velocity_kernel(X)
     for i in range(n):
-        vix, viy, viz = _velocity_row(X[i])
+        v_of = velocity_kernel(Xh[i])
         for j in range(n):
             rx, ry, rz = Xh[i, j, _IX] - X[i, _IX], Xh[i, j, _IY] - X[i, _IY], Xh[i, j, _IH] - X[i, _IH]
-            vjx, vjy, vjz = _velocity_row(Xh[i, j])
-            vx, vy, vz = vjx - vix, vjy - viy, vjz - viz
+            vx, vy, vz = v_of[j, 0] - v_own[i, 0], v_of[j, 1] - v_own[i, 1], v_of[j, 2] - v_own[i, 2]
             vv = vx * vx + vy * vy + vz * vz
             tc = -(rx * vx + ry * vy + rz * vz) / vv if vv > 1e-9 else 0.0
             tc = max(tc, 0.0)

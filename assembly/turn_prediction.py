@@ -50,6 +50,7 @@ import numpy as np
 from aircraft import S
 from assembly.conflict_detection import LossIntervals, loss_interval_scalar
 from assembly.onboard.intent import INTENT
+from simbase.angles import wrap_pi, wrap_pi_scalar
 
 __all__ = ["G_MPS2", "STRAIGHT_TURN_RATE_RPS", "turn_rates", "arc_positions", "arc_sample_times",
            "arc_loss_intervals", "arc_loss_intervals_kernel", "plan_positions", "plan_loss_intervals",
@@ -142,10 +143,6 @@ def _sampled_intervals(own: np.ndarray, other: np.ndarray, t: np.ndarray, R: flo
     return LossIntervals(*out)
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % _TWO_PI - math.pi
-
-
 def _plan_track(b: np.ndarray, q: np.ndarray, t: np.ndarray, heading_tol: float, track_tol: float):
     """One aircraft's predicted positions (K+1, 3) at t on its intent ``q`` from its state ``b``
     (module docstring), or None where the intent is not used (the caller predicts its arc)."""
@@ -163,13 +160,13 @@ def _plan_track(b: np.ndarray, q: np.ndarray, t: np.ndarray, heading_tol: float,
             return None
         ux, uy = (ex - sx) / L, (ey - sy) / L
         if (abs((y - sy) * ux - (x - sx) * uy) > track_tol
-                or abs(_wrap(psi - math.atan2(uy, ux))) > heading_tol):
+                or abs(wrap_pi(psi - math.atan2(uy, ux))) > heading_tol):
             return None
         out[:, 0], out[:, 1] = x + Vh * ux * t, y + Vh * uy * t
     else:
         cx, cy, R, ex, ey = q[_CEN], q[_CEN + 1], q[_RAD], q[_END], q[_END + 1]
         psi_t = math.atan2(cy - y, cx - x) - kind * _HALF_PI
-        if abs(math.hypot(x - cx, y - cy) - R) > track_tol or abs(_wrap(psi - psi_t)) > heading_tol:
+        if abs(math.hypot(x - cx, y - cy) - R) > track_tol or abs(wrap_pi(psi - psi_t)) > heading_tol:
             return None
         w = kind * Vh / R
         psi_e = math.atan2(cy - ey, cx - ex) - kind * _HALF_PI
@@ -300,11 +297,6 @@ def _arc_track(b, t, out):
 
 
 @numba.njit(cache=True)
-def _wrap_kernel(a):
-    return (a + math.pi) % _TWO_PI - math.pi
-
-
-@numba.njit(cache=True)
 def _plan_track_kernel(b, q, t, heading_tol, track_tol, out):
     """numba twin of :func:`_plan_track` into out (K+1, 3); the bank's arc where the intent is not used."""
     kind = q[_KIND]
@@ -323,7 +315,7 @@ def _plan_track_kernel(b, q, t, heading_tol, track_tol, out):
             return
         ux, uy = (ex - sx) / L, (ey - sy) / L
         if (abs((y - sy) * ux - (x - sx) * uy) > track_tol
-                or abs(_wrap_kernel(psi - math.atan2(uy, ux))) > heading_tol):
+                or abs(wrap_pi_scalar(psi - math.atan2(uy, ux))) > heading_tol):
             _arc_track(b, t, out)
             return
         for k in range(m):
@@ -331,7 +323,7 @@ def _plan_track_kernel(b, q, t, heading_tol, track_tol, out):
     else:
         cx, cy, R, ex, ey = q[_CEN], q[_CEN + 1], q[_RAD], q[_END], q[_END + 1]
         psi_t = math.atan2(cy - y, cx - x) - kind * _HALF_PI
-        if abs(math.hypot(x - cx, y - cy) - R) > track_tol or abs(_wrap_kernel(psi - psi_t)) > heading_tol:
+        if abs(math.hypot(x - cx, y - cy) - R) > track_tol or abs(wrap_pi_scalar(psi - psi_t)) > heading_tol:
             _arc_track(b, t, out)
             return
         w = kind * Vh / R

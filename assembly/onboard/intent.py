@@ -179,27 +179,8 @@ def own_intent_kernel(seg, s, ts, th, ahead, fol, tgt, tclimb):
         if np.isfinite(tgt[i]):
             out[i, _HPLAN], out[i, _CLIMB] = tgt[i], tclimb
             continue
-        h0 = _interp_row(ts[i], th[i], s[i])
-        h1 = _interp_row(ts[i], th[i], s[i] + ahead[i])
+        h0 = np.interp(s[i], ts[i], th[i])
+        h1 = np.interp(s[i] + ahead[i], ts[i], th[i])
         out[i, _HPLAN], out[i, _CLIMB] = h1, math.atan2(abs(h1 - h0), ahead[i])
     return out
-
-
-@numba.njit(cache=True)
-def _interp_row(xp, fp, q):
-    """np.interp(q, xp, fp) for one increasing row xp: clamped at both ends."""
-    M = xp.shape[0]
-    if q <= xp[0]:
-        return fp[0]
-    if q >= xp[M - 1]:
-        return fp[M - 1]
-    lo, hi = 0, M - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xp[mid] <= q:
-            lo = mid
-        else:
-            hi = mid
-    w = (q - xp[lo]) / (xp[hi] - xp[lo])
-    return fp[lo] + w * (fp[hi] - fp[lo])
 
