@@ -21,9 +21,20 @@ rounded up; the same numbers judge every type:
 * pitch: |theta - theta_cmd| after :data:`ATTITUDE_SETTLE_S` of every segment;
 * heading: |psi - psi_cmd| from the end of the turn (the 90 deg at the bank limit, plus
   :data:`HEADING_SETTLE_S`) to the end of the heading hold;
-* speed: |V - V_cmd| after :data:`SPEED_SETTLE_S` of each speed command;
+* speed: |V - V_cmd| after :data:`SPEED_SETTLE_S` of each speed command, plus that step's
+  allowance: how much longer the type's own engine needs for it than the A4's for its step
+  (:func:`speed_step_allowances_s`; zero for the A4, and for every step a type makes as fast);
 * saturation: no surface held at a travel or rate limit for longer than
   :data:`MAX_SURFACE_SATURATION_S` at a stretch.
+
+**The speed allowance.** A speed step is thrust- or drag-limited: the A4's -20 m/s step takes
+14.6 s at idle with C_act = 1.5 C_nom and its +40 m/s step 9.7 s at full throttle
+(:func:`aircraft.speed_authority.shortest_speed_change_s`), so its 15 s settle leaves it 0.4 s
+and 5.3 s of slack. A type whose engine needs longer for its own step (the T38's +40 m/s: 15.6 s)
+would be judged before its airframe could have arrived, however good its loop. Each step of the
+type's timeline is therefore judged ``max(0, t_type - t_A4)`` later, and the timeline's later
+rows move by as much, so every window keeps its A4 length. The limits themselves are the same
+for every type.
 """
 from __future__ import annotations
 
@@ -44,7 +55,8 @@ __all__ = [
     "DEFAULT_CONTROL_RATE_HZ", "CSV_COLUMNS", "COMMAND_TIMELINE", "GAIN_CHOICES", "CRITERIA_MARGIN",
     "ATTITUDE_SETTLE_S", "HEADING_SETTLE_S", "SPEED_SETTLE_S", "MAX_BANK_ERROR_RAD", "MAX_PITCH_ERROR_RAD",
     "MAX_HEADING_ERROR_RAD", "MAX_SPEED_ERROR_MPS", "MAX_SURFACE_SATURATION_S", "Criterion",
-    "command_sequence", "timeline_for", "gains_of", "run_inner_loop", "settled_errors", "evaluate",
+    "SPEED_ALLOWANCE_REFERENCE", "command_sequence", "timeline_for", "speed_step_allowances_s",
+    "stretch_timeline", "gains_of", "run_inner_loop", "settled_errors", "evaluate",
     "format_criteria", "summarize", "write_outputs", "main",
 ]
 
@@ -88,6 +100,8 @@ MAX_PITCH_ERROR_RAD = 1.8 * DEG_TO_RAD  # A4: 0.888 / 0.604 deg
 MAX_HEADING_ERROR_RAD = 1.9 * DEG_TO_RAD  # A4: 0.929 / 0.748 deg
 MAX_SPEED_ERROR_MPS = 2.7  # A4: 1.230 / 1.338 m/s
 MAX_SURFACE_SATURATION_S = 0.5  # A4: 0.217 / 0.233 s (rate-limited during the steps; travel-limited 0.03 s)
+# The type whose slack over its own engine every type's speed steps keep (module docstring).
+SPEED_ALLOWANCE_REFERENCE = "a4"
 
 
 def command_sequence(t_s, theta0_rad: float, psi0_rad: float, timeline=COMMAND_TIMELINE) -> np.ndarray:
@@ -122,6 +136,71 @@ def timeline_for(trim_speed_mps: float, timeline=COMMAND_TIMELINE) -> tuple:
     return tuple((t, V + dv, phi, dth, dpsi) for t, V, phi, dth, dpsi in timeline)
 
 
+def speed_step_allowances_s(params, timeline, altitude_m: float, aero_scale=1.5,
+                            reference_timeline=COMMAND_TIMELINE,
+                            reference: str = SPEED_ALLOWANCE_REFERENCE) -> tuple[float, ...]:
+    """Per timeline row, the extra time (s) its speed step is given (module docstring).
+
+    For each row whose V_cmd differs from the row before, ``max(0, t_type - t_ref)``: ``t_type``
+    is the shortest time the type's engine allows for its step at ``altitude_m`` and
+    ``aero_scale`` (:func:`aircraft.speed_authority.shortest_speed_change_s`), ``t_ref`` the
+    reference type's for the same row of ``reference_timeline`` at its own trim altitude. Every
+    other row gets 0. The reference type against its own timeline gets zeros without computing.
+
+    Parameters
+    ----------
+    params : AircraftParams, the type checked
+    timeline : tuple of rows (t_s, V_cmd, ...), the type's timeline (:func:`timeline_for`)
+    altitude_m : float, the type's trim altitude, m
+    aero_scale : float or mapping, the check's aerodynamic scale (C_act / C_nom)
+    reference_timeline : tuple of rows, the reference type's timeline, row for row
+    reference : str, the reference type
+
+    Raises
+    ------
+    aircraft.speed_authority.SpeedAuthorityError
+        The type (or the reference) cannot make one of the steps.
+    ValueError
+        The two timelines have different lengths.
+    """
+    from aircraft.gain_rule import trim_condition
+    from aircraft.params import load_aircraft
+    from aircraft.speed_authority import shortest_speed_change_s
+
+    if len(timeline) != len(reference_timeline):
+        raise ValueError(f"timeline has {len(timeline)} rows, the reference's {len(reference_timeline)}")
+    if params.name.lower() == reference.lower() and tuple(timeline) == tuple(reference_timeline):
+        return (0.0,) * len(timeline)
+    ref = load_aircraft(reference)
+    ref_alt = trim_condition(ref).altitude_m
+    out = [0.0]
+    for k in range(1, len(timeline)):
+        v0, v1 = float(timeline[k - 1][1]), float(timeline[k][1])
+        if v0 == v1:
+            out.append(0.0)
+            continue
+        t_type = shortest_speed_change_s(params, v0, v1, altitude_m, aero_scale)
+        t_ref = shortest_speed_change_s(ref, float(reference_timeline[k - 1][1]),
+                                        float(reference_timeline[k][1]), ref_alt, aero_scale)
+        out.append(max(0.0, t_type - t_ref))
+    return tuple(out)
+
+
+def stretch_timeline(timeline, allowances_s) -> tuple:
+    """``timeline`` with each row's start moved by the allowances of the rows before it.
+
+    Row k's own start stays; its segment, and so the window judged after its speed step, is
+    ``allowances_s[k]`` longer.
+
+    Parameters
+    ----------
+    timeline : tuple of rows (t_s, ...)
+    allowances_s : sequence of float, one per row (:func:`speed_step_allowances_s`)
+    """
+    shift = np.concatenate([[0.0], np.cumsum(np.asarray(allowances_s, dtype=float))[:-1]])
+    return tuple((float(row[0]) + float(d),) + tuple(row[1:]) for row, d in zip(timeline, shift))
+
+
 def gains_of(choice: str, params, base: InnerLoopGains | None = None) -> InnerLoopGains:
     """The gains ``--gains`` names: ``"default"`` (``base`` or ``InnerLoopGains()``) or ``"rule"``
     (:func:`aircraft.gain_rule.gains_for` of ``params``, the fields it does not derive from ``base``).
@@ -149,8 +228,10 @@ def run_inner_loop(fdm_kind: str = "analytic", duration_s: float = DEFAULT_DURAT
 
     The aircraft is trimmed at its type's middle trim speed and altitude
     (:func:`aircraft.gain_rule.trim_condition`). ``timeline`` (absolute speeds) defaults to
-    :data:`COMMAND_TIMELINE` shifted to that trim speed (:func:`timeline_for`); ``gains`` to
-    ``InnerLoopGains()``.
+    :data:`COMMAND_TIMELINE` shifted to that trim speed (:func:`timeline_for`) and stretched by
+    the type's speed allowances (:func:`speed_step_allowances_s`, :func:`stretch_timeline`;
+    ``duration_s`` grows by the allowances of the rows it reaches); a ``timeline`` given is flown
+    as it is, with no allowance. ``gains`` defaults to ``InnerLoopGains()``.
 
     The true w2 recorded at control step k is what the ESO sees: the FDM's [p,q,r]_dot at
     t_k plus the rate-sensor disturbance's derivative, minus the nominal f + G u evaluated
@@ -173,6 +254,11 @@ def run_inner_loop(fdm_kind: str = "analytic", duration_s: float = DEFAULT_DURAT
     tc = trim_condition(params)
     if timeline is None:
         timeline = timeline_for(tc.middle_speed_mps)
+        allowances = speed_step_allowances_s(params, timeline, tc.altitude_m, dist.aero_scale)
+        duration_s = float(duration_s) + sum(d for row, d in zip(timeline, allowances) if row[0] < duration_s)
+        timeline = stretch_timeline(timeline, allowances)
+    else:
+        allowances = (0.0,) * len(timeline)
     # the A4 keeps the calls it always made (its backends' own defaults load the A4)
     opts = {} if params.name.lower() == "a4" else (
         {"params": params} if fdm_kind == "analytic" else {"aircraft": params.name})
@@ -248,6 +334,7 @@ def run_inner_loop(fdm_kind: str = "analytic", duration_s: float = DEFAULT_DURAT
     rec.update(status=status, fdm=fdm_kind, use_eso=use_eso, dt_control_s=dt_c, dt_fdm_s=dt_f,
                kinematic_w1=kinematic, params=params, theta0=theta0, psi0=psi0,
                gains=loop.gains, disturbances=dist, model=params.name, timeline=tuple(timeline),
+               speed_allowances_s=tuple(float(d) for d in allowances),
                trim_speed_mps=tc.middle_speed_mps, trim_altitude_m=tc.altitude_m)
     return rec
 
@@ -328,6 +415,8 @@ def summarize(rec) -> dict:
         "max_abs_chi_V_mps": float(np.max(np.abs(rec["chi"]))) if rec["chi"].size else 0.0,
         "limits": limits,
         "settled_errors": settled_errors(rec),
+        "speed_allowances_s": [float(d) for d in rec.get("speed_allowances_s", ())],
+        "speed_allowance_reference": SPEED_ALLOWANCE_REFERENCE,
         "criteria": [c.to_json() for c in criteria],
         "notes": {
             "w1_seen": "w1 - g(x1) d_sensor: with disturbed rate measurements the ESO's z3 can only "
@@ -407,14 +496,16 @@ def settled_errors(rec) -> dict:
             heading |= (t >= start) & (t < hold_end)
             hwin = (start, hold_end)
         k = j + 1
-    # speed: SPEED_SETTLE_S after every change of V_cmd (and after the start)
+    # speed: SPEED_SETTLE_S (plus the step's allowance) after every change of V_cmd, and after the start
+    allowance = dict(zip((float(row[0]) for row in timeline),
+                         rec.get("speed_allowances_s", (0.0,) * len(timeline))))
     speed = np.zeros(t.size, bool)
     changes = [segs[0][0]] if segs else []
     for (_, _, prev), (a, _, row) in zip(segs, segs[1:]):
         if row[1] != prev[1]:
             changes.append(a)
     for a, b in zip(changes, changes[1:] + [t_end]):
-        speed |= (t >= a + SPEED_SETTLE_S) & (t < b)
+        speed |= (t >= a + SPEED_SETTLE_S + allowance.get(float(a), 0.0)) & (t < b)
     flags = rec["flags"].astype(bool) if rec["flags"].size else np.zeros((0, N_FLAGS), bool)
     sat = flags[:, F_TRAVEL:F_TRAVEL + 3].any(axis=1) | flags[:, F_RATE:F_RATE + 3].any(axis=1)
     return {
@@ -532,7 +623,8 @@ def _parser():
                    help="default: the A4's paper gains; rule: the type's own (aircraft.gain_rule)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--no-eso", action="store_true", help="plain backstepping (no disturbance feedback)")
-    p.add_argument("--duration", type=float, default=DEFAULT_DURATION_S, help="seconds (default 120)")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION_S,
+                   help="seconds (default 120, plus the type's speed allowances)")
     p.add_argument("--fdm-rate", type=int, default=DEFAULT_FDM_RATE_HZ, help="Hz (default 120)")
     p.add_argument("--control-rate", type=int, default=DEFAULT_CONTROL_RATE_HZ,
                    help="Hz, divides the FDM rate (default 60)")
@@ -590,6 +682,11 @@ def main(argv=None) -> int:
     print(f"{a.model} on {a.fdm}, {a.gains} gains: {summary['status']}: RMS V {tr['V_mps']:.3f} m/s, "
           f"phi {np.degrees(tr['phi_rad']):.3f} deg, theta {np.degrees(tr['theta_rad']):.3f} deg, "
           f"psi {np.degrees(tr['psi_rad']):.3f} deg -> {a.out}")
+    steps = [(row[1], d) for row, d in zip(rec["timeline"], rec["speed_allowances_s"]) if d > 0.0]
+    if steps:
+        print("speed steps judged later, by the extra time the type's engine needs over the "
+              f"{SPEED_ALLOWANCE_REFERENCE.upper()}'s: "
+              + ", ".join(f"+{d:.1f} s (to {v:g} m/s)" for v, d in steps))
     print(format_criteria(Criterion(**c) for c in summary["criteria"]))
     if a.no_eso:  # the criteria judge the paper's ESO-backstepping; plain backstepping is a comparison
         print(f"{'PASS' if summary['passed'] else 'FAIL'} (plain backstepping: for comparison, not judged)")
