@@ -17,6 +17,8 @@ only these. They are imported on first use, so ``import aircraft`` is cheap.
 * data: :func:`load_aircraft`, :func:`available_aircraft`, :class:`AircraftParams`;
 * control: :class:`InnerLoop`, :class:`InnerLoopGains`, :func:`gains_for` (a type's gains by
   the per-type rule, docs/model.md §14), :func:`euler_rate_matrix`, :func:`bank_reference`;
+* the recorded inner-loop checks: :func:`cleared_types`, :func:`failed_criteria` (which types a
+  fleet may fly, docs/aircraft.md);
 * disturbances: ``AERO_AXES`` (the axes of C_act = k C_nom), :class:`DisturbanceConfig`,
   :class:`DisturbanceInjector`;
 * linear analysis: :func:`linear_models`, :class:`LinearModels`;
@@ -43,6 +45,7 @@ _WHERE = {
     "AircraftParams": "aircraft.params",
     "InnerLoop": "aircraft.inner_loop", "InnerLoopGains": "aircraft.inner_loop",
     "gains_for": "aircraft.gain_rule",
+    "cleared_types": "aircraft.check_results", "failed_criteria": "aircraft.check_results",
     "euler_rate_matrix": "aircraft.dynamics", "bank_reference": "aircraft.attitude",
     "AERO_AXES": "aircraft.aero", "DisturbanceConfig": "aircraft.disturbance",
     "DisturbanceInjector": "aircraft.disturbance_kernel",

@@ -4,7 +4,7 @@ Usage::
 
     python -m aircraft.extract MODEL [--out PATH]
 
-``MODEL`` is one of :data:`aircraft.jet_types.SUPPORTED_MODELS` (A4, T38, F4N, F80C, MD11; case
+``MODEL`` is one of :data:`aircraft.jet_types.SUPPORTED_MODELS` (A4, T38, F4N, F80C, MD11, T37; case
 does not matter). What it does, in JSBSim (docs/aircraft.md "Extraction"):
 
 1. trims the type (FGTrim FULL, gear up) at its three trim speeds and altitude

@@ -14,7 +14,8 @@ Choices, per type (docs/aircraft.md "Per-type envelope"):
   military power (no afterburner) and α below 10°; the A4 keeps the paper's 130/150/170 m/s;
 - every type is read at 3000 m (the paper's altitude), so a mixed fleet shares one altitude;
 - the thrust map spans the trim speeds ± 40 m/s and 3000 ± 1000 m (the A4's spans ± 40 m/s
-  and ± 1000 m too): the ``[envelope]`` of the data.
+  and ± 1000 m too): the ``[envelope]`` of the data; a type whose lowest trim minus 40 m/s would
+  be below its stall starts at ``envelope_floor_mps`` instead (the T37: 60 m/s).
 """
 from __future__ import annotations
 
@@ -61,6 +62,8 @@ class JetType:
         (removed from the copy); empty when they are ``<flight_control>`` channels
     note : one line for the toml header and the docs about what stands between stick and
         surfaces in the stock model
+    envelope_floor_mps : the thrust map's lowest speed where the trims' ± margin would reach
+        below the speeds the type flies at (None: the lowest trim speed − the margin)
     """
 
     model: str
@@ -70,6 +73,7 @@ class JetType:
     surface_outputs: dict[str, tuple[tuple[str, float], ...]] = field(default_factory=dict)
     fcs_systems: tuple[str, ...] = ()
     note: str = ""
+    envelope_floor_mps: float | None = None
 
     @property
     def name(self) -> str:
@@ -79,8 +83,10 @@ class JetType:
     @property
     def engine_speeds_mps(self) -> tuple[float, ...]:
         """Speed breakpoints of the thrust map (the envelope's speed range)."""
-        return _grid(self.trim_speeds_mps[0] - ENVELOPE_SPEED_MARGIN_MPS,
-                     self.trim_speeds_mps[-1] + ENVELOPE_SPEED_MARGIN_MPS, ENGINE_SPEED_STEP_MPS)
+        lo = self.trim_speeds_mps[0] - ENVELOPE_SPEED_MARGIN_MPS
+        if self.envelope_floor_mps is not None:
+            lo = max(lo, self.envelope_floor_mps)
+        return _grid(lo, self.trim_speeds_mps[-1] + ENVELOPE_SPEED_MARGIN_MPS, ENGINE_SPEED_STEP_MPS)
 
     @property
     def engine_altitudes_m(self) -> tuple[float, ...]:
@@ -138,6 +144,21 @@ JET_TYPES: dict[str, JetType] = {
                              rudder_max_rad=0.35, surface_rate_rps=SURFACE_RATE_RPS),
         surface_outputs=_RAD_OUTPUTS,
         note="stock FCS: mechanical channels and a yaw damper, replaced by direct surface channels"),
+    # The T37 is slow and short of thrust: at 3000 m it trims with alpha below 10 deg from 56 m/s
+    # (k = 1), but at k = 1.5 only up to about 148 m/s (JSBSim: udot not trimmable at 150), so
+    # 110/130/150 and 120/140/160 are out. 80/100/120 m/s is the middle of that band; throttle
+    # 0.67/0.71/0.78 at k = 1 and 0.70/0.78/0.87 at k = 1.5 (thrust goes as throttle squared:
+    # full throttle leaves 0.71 m/s^2 at 120 m/s, k = 1.5). 90/110/130 would need 0.92 there.
+    "T37": JetType(
+        model="T37", trim_speeds_mps=(80.0, 100.0, 120.0), trim_altitude_m=3000.0,
+        # T37 FCS aerosurface_scale ranges (as the A4's)
+        limits=SurfaceLimits(elevator_min_rad=-0.35, elevator_max_rad=0.30, aileron_max_rad=0.35,
+                             rudder_max_rad=0.35, surface_rate_rps=SURFACE_RATE_RPS),
+        surface_outputs=_RAD_OUTPUTS,
+        note="stock FCS: mechanical channels (no damper), replaced by direct surface channels",
+        # 80 - 40 m/s would be below its stall (alpha 10 deg at k = 1 near 56 m/s): the map starts
+        # at the first 20 m/s step above it
+        envelope_floor_mps=60.0),
 }
 SUPPORTED_MODELS: tuple[str, ...] = tuple(JET_TYPES)
 

@@ -729,6 +729,8 @@ CHECKS: dict[tuple[str, str], Check] = {
 OWN_TESTS = {
     ("aircraft", "model"): "test_the_aircraft_model_is_the_one_flown",
     ("aircraft", "other_type_gains"): "test_other_type_gains_pick_the_rule_or_the_table",
+    ("aircraft", "checked_types_only"):
+        "test_check_results.test_a_type_not_cleared_is_refused_unless_the_scenario_says_so",
     ("dubins", "planning_speed"): "test_the_planning_speed_key_sets_each_aircrafts_radius",
     ("aircraft", "start_conflict_horizon_s"):
         "test_the_start_conflict_horizon_decides_which_starts_are_rejected",
@@ -856,7 +858,8 @@ def test_other_type_gains_pick_the_rule_or_the_table():
     g = Mission(sc, opt).inner.gains_by_type
     assert g["a4"] == sc.inner_loop_gains() and g["t38"] == gains_for(load_aircraft("t38"), base=g["a4"])
     assert g["t38"] != g["a4"]
-    sc = scenario(perturbed_doc("paper", {**mixed, "aircraft.other_type_gains": "inner_loop"}))
+    sc = scenario(perturbed_doc("paper", {**mixed, "aircraft.other_type_gains": "inner_loop",
+                                          "aircraft.checked_types_only": False}))  # the T38 fails it
     assert Mission(sc, opt).inner.gains_by_type["t38"] == sc.inner_loop_gains()
 
 

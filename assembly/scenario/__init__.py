@@ -185,6 +185,10 @@ class AircraftSet(Section):
         "rule", "inner-loop gains of every type but the A4: rule (from the type's own trim and modes, "
         "docs/model.md §14) or inner_loop (the [inner_loop] table's, tuned for the A4); the A4 flies the "
         "table's", choices=("rule", "inner_loop"))
+    checked_types_only: bool = param(
+        True, "fly only types whose inner loop passed the full inner-loop check on both backends with "
+        "the gains this scenario gives them (data/inner_loop_checks.json, docs/aircraft.md \"Which types a "
+        "fleet may fly\"); false flies any type of data/aircraft")
     start_conflict_horizon_s: float = param(
         6.0, "starts whose straight-line motion brings a pair within the collision radius "
         "sooner than this are rejected: from a standing start the A4 needs "
@@ -1044,6 +1048,23 @@ class _Checks:
                            f"a strongly connected G1 (Section 3.1); its components are {groups}")
         return tuple(edges)
 
+    def checked_types(self, ac) -> None:
+        """Refuse a type that has not passed the inner-loop check with the gains it will fly
+        (the A4 always flies the [inner_loop] table's, the other types ``other_type_gains``)."""
+        from aircraft import cleared_types, failed_criteria
+
+        for m in ac.types:
+            gains = "default" if m == "a4" or ac.other_type_gains == "inner_loop" else "rule"
+            failed = failed_criteria(m, gains)
+            if failed:
+                what = "; ".join(f"{b}: {', '.join(v)}" for b, v in failed.items())
+                cleared = ", ".join(cleared_types(gains))
+                raise self.err("aircraft", "model", ac.model if isinstance(ac.model, str) else list(ac.model),
+                               f"types cleared by the inner-loop check with the gains they fly ({m} with "
+                               f"{gains} gains failed it, {what}; cleared: {cleared}; "
+                               "data/inner_loop_checks.json); [aircraft] checked_types_only = false flies it "
+                               "anyway")
+
     def fleet(self) -> None:
         ac, sp, n = self.sec["aircraft"], self.sec["speeds"], self.n
         run = self.sec["scenario"]
@@ -1062,6 +1083,8 @@ class _Checks:
                     f"a speed inside the {ac.model} data's envelope [{lo_v:g}, {hi_v:g}] m/s" if len(env) == 1
                     else f"a speed inside the common envelope [{lo_v:g}, {hi_v:g}] m/s of the fleet's types "
                          f"({ranges})"))
+        if ac.checked_types_only:
+            self.checked_types(ac)
         for i in range(n):
             h = float(ac.position_m[i, 2])
             e = env[ac.models[i]]
