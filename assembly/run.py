@@ -331,4 +331,6 @@ def _animate(out_dir: Path, scenario, summary: dict, quiet: bool) -> bool:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from simbase.fast_exit import exit_now
+
+    exit_now(main())  # the files are written: skip the interpreter's teardown (simbase/fast_exit.py)
