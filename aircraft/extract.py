@@ -4,8 +4,8 @@ Usage::
 
     python -m aircraft.extract MODEL [--out PATH]
 
-``MODEL`` is one of :data:`aircraft.jet_types.SUPPORTED_MODELS` (A4, T38, F4N, F80C, MD11, T37; case
-does not matter). What it does, in JSBSim (docs/aircraft.md "Extraction"):
+``MODEL`` is one of :data:`aircraft.jet_types.SUPPORTED_MODELS` (A4, T38, F4N, F80C, MD11, T37, F16;
+case does not matter). What it does, in JSBSim (docs/aircraft.md "Extraction"):
 
 1. trims the type (FGTrim FULL, gear up) at its three trim speeds and altitude
    (:class:`aircraft.jet_types.JetType`; the A4: 130, 150 and 170 m/s at 3000 m);
@@ -85,7 +85,7 @@ REPRESENTABLE_PROPERTIES = frozenset({
     "metrics/bw-ft", "metrics/cbarw-ft", "fcs/elevator-pos-rad", "fcs/left-aileron-pos-rad",
     "fcs/right-aileron-pos-rad", "fcs/rudder-pos-rad", "fcs/elevator-pos-norm",
     "fcs/left-aileron-pos-norm", "fcs/right-aileron-pos-norm", "fcs/rudder-pos-norm",
-    "fcs/mag-elevator-pos-rad",
+    "fcs/mag-elevator-pos-rad", "fcs/aileron-pos-rad",
 })
 # |β| (JSBSim's aero/mag-beta-rad): represented in the DRAG axis only, as the |β| drag term
 # CD_beta_abs; elsewhere only in a term that also reads a held-zero property (it vanishes).
@@ -97,9 +97,13 @@ MAG_BETA_PROPERTY = "aero/mag-beta-rad"
 GROUND_EFFECT_PROPERTY = "aero/h_b-mac-ft"
 # Properties that are zero in clean cruise (flaps, speedbrake and gear retracted; the F4N's
 # boundary-layer control acts only with flaps): their terms vanish in the model's envelope.
+# The F16's leading-edge flaps (fcs/lef-pos-rad, scheduled on alpha by its stock FCS) and its
+# flaperon sum (fcs/flaperon-mix-rad) are not zero in the stock model's cruise: the project's copy
+# holds them at 0 (JetType.held_zero, aircraft/jsbsim_model.py), and the extraction checks that.
 HELD_ZERO_PROPERTIES = frozenset({
     "fcs/flap-pos-deg", "fcs/flap-pos-norm", "fcs/speedbrake-pos-norm", "gear/gear-pos-norm",
-    "systems/BLC/active", "fcs/spoiler-pos-norm",
+    "systems/BLC/active", "fcs/spoiler-pos-norm", "fcs/speedbrake-pos-rad", "fcs/lef-pos-rad",
+    "fcs/flaperon-mix-rad",
 })
 
 
@@ -167,8 +171,9 @@ def check_supported(model: str) -> Path:
     """
     jsbsim = _jsbsim()
     root_dir = Path(jsbsim.get_default_root_dir())
-    aircraft_dir = root_dir / "aircraft" / model
-    xml_path = aircraft_dir / f"{model}.xml"
+    folder = JET_TYPES[model].model if model in JET_TYPES else model  # the F16 is aircraft/f16
+    aircraft_dir = root_dir / "aircraft" / folder
+    xml_path = aircraft_dir / f"{folder}.xml"
     if not xml_path.is_file():
         raise UnsupportedModel(f"{model}: no JSBSim model {xml_path}")
     root = ET.parse(xml_path).getroot()
@@ -317,11 +322,16 @@ class Extractor:
         return fdm
 
     def check_helpers(self, fdm) -> None:
-        """Every far-field helper (:func:`far_field_helpers`) has its constant value in JSBSim."""
+        """Every far-field helper (:func:`far_field_helpers`) has its constant value in JSBSim, and
+        every property the copy holds at 0 (``JetType.held_zero``) is 0."""
         for name, (prop, const, _) in self.helpers.items():
             if abs(fdm[name] - const) > 1e-9:
                 raise UnsupportedModel(f"{self.jt.model}: helper {name} = {fdm[name]!r} at {prop} = "
                                        f"{fdm[prop]!r}; expected its far-field value {const!r}")
+        for prop in self.jt.held_zero:
+            if fdm[prop] != 0.0:
+                raise UnsupportedModel(f"{self.jt.model}: {prop} = {fdm[prop]!r}; the copy should hold "
+                                       "it at 0")
 
     def place(self, fdm, *args, **kwargs) -> None:
         """:func:`set_state`; on the direct-channel copy repeated until the surfaces settle (each
@@ -645,8 +655,10 @@ def build(xml_path: Path, jt: JetType | None = None) -> tuple[str, dict]:
         "Ixx_kgm2": fdm["inertia/ixx-slugs_ft2"] * SLUGFT2_TO_KGM2,
         "Iyy_kgm2": fdm["inertia/iyy-slugs_ft2"] * SLUGFT2_TO_KGM2,
         "Izz_kgm2": fdm["inertia/izz-slugs_ft2"] * SLUGFT2_TO_KGM2,
-        # JSBSim's ixz property follows its own sign convention; the A4 file has 0.
-        "Ixz_kgm2": fdm["inertia/ixz-slugs_ft2"] * SLUGFT2_TO_KGM2,
+        # JSBSim's inertia/ixz-slugs_ft2 is the matrix element J13 = -Ixz (FGMassBalance.h:
+        # GetIxz() returns mJ(1,3), while GetIxy() and GetIyz() return -mJ(1,2) and -mJ(2,3)); the
+        # data file holds the product of inertia Ixz = integral of x z dm, so the element negated.
+        "Ixz_kgm2": -fdm["inertia/ixz-slugs_ft2"] * SLUGFT2_TO_KGM2,
     }
     geometry = {
         "wing_area_m2": fdm["metrics/Sw-sqft"] * FT2_TO_M2,

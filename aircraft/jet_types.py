@@ -64,6 +64,10 @@ class JetType:
         surfaces in the stock model
     envelope_floor_mps : the thrust map's lowest speed where the trims' ± margin would reach
         below the speeds the type flies at (None: the lowest trim speed − the margin)
+    held_zero : properties the stock FCS schedules and the aerodynamics read that the copy holds
+        at 0, the clean configuration the analytic form assumes (their stock components are
+        removed and the properties declared at 0; the extraction checks them at every trim);
+        each must be one of :data:`aircraft.extract.HELD_ZERO_PROPERTIES`
     """
 
     model: str
@@ -74,6 +78,7 @@ class JetType:
     fcs_systems: tuple[str, ...] = ()
     note: str = ""
     envelope_floor_mps: float | None = None
+    held_zero: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -159,6 +164,26 @@ JET_TYPES: dict[str, JetType] = {
         # 80 - 40 m/s would be below its stall (alpha 10 deg at k = 1 near 56 m/s): the map starts
         # at the first 20 m/s step above it
         envelope_floor_mps=60.0),
+    # The F16's fly-by-wire (g/pitch-rate, roll-rate and yaw-rate/load loops) sits in its
+    # Pitch/Roll/Yaw channels and is bypassed like every other FCS. Its leading-edge flaps are
+    # scheduled on alpha (0.262 rad above alpha 5 deg) and its flaperon sum (fcs/flaperon-mix-rad,
+    # computed in the removed Roll channel) feeds a lift and a drag term: the copy holds both
+    # retracted (0), as the analytic twin assumes. Its roll surface property is
+    # fcs/aileron-pos-rad. The stock FCS doubles the throttle (command 0.5 is military power,
+    # above it afterburner, as the T38's).
+    "F16": JetType(
+        model="f16", trim_speeds_mps=(150.0, 170.0, 190.0), trim_altitude_m=3000.0,
+        # stock FCS aerosurface_scale ranges: elevator +-0.436, aileron +-0.375, rudder +-0.524
+        limits=SurfaceLimits(elevator_min_rad=-0.436, elevator_max_rad=0.436, aileron_max_rad=0.375,
+                             rudder_max_rad=0.524, surface_rate_rps=SURFACE_RATE_RPS),
+        surface_outputs={
+            "elevator": (("fcs/elevator-pos-rad", 1.0),),
+            "aileron": (("fcs/aileron-pos-rad", 1.0),),
+            "rudder": (("fcs/rudder-pos-rad", 1.0),),
+        },
+        note="stock FCS: fly-by-wire pitch (g and pitch rate), roll-rate and yaw-rate/load loops, "
+             "replaced by direct surface channels; leading-edge flaps and flaperon sum held at 0",
+        held_zero=("fcs/lef-pos-rad", "fcs/flaperon-mix-rad")),
 }
 SUPPORTED_MODELS: tuple[str, ...] = tuple(JET_TYPES)
 

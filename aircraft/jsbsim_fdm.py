@@ -773,12 +773,18 @@ class JSBSimFleet:
         return np.array(list(map(_CALL, self._flat_surf_getters))).reshape(self.n, 3)
 
     def inertia_kgm2(self) -> np.ndarray:
-        """Current body-axis inertia tensors (N, 3, 3), kg m² (products of inertia negated)."""
+        """Current body-axis inertia tensors (N, 3, 3), kg m²: [[Ixx, -Ixy, -Ixz], ...] with the
+        products of inertia Ixy = ∫xy dm, Ixz = ∫xz dm, Iyz = ∫yz dm.
+
+        JSBSim's properties are not alike (FGMassBalance.h): ``inertia/ixy-slugs_ft2`` and
+        ``inertia/iyz-slugs_ft2`` are the products (-J12, -J23), but ``inertia/ixz-slugs_ft2`` is
+        the element J13 = -Ixz itself, so it goes into the tensor as it is.
+        """
         out = np.empty((self.n, 3, 3))
         for i, f in enumerate(self._fdms):
             ixx, iyy, izz = (f[f"inertia/i{a}{a}-slugs_ft2"] for a in "xyz")
-            ixy, ixz, iyz = (f[f"inertia/i{a}-slugs_ft2"] for a in ("xy", "xz", "yz"))
-            out[i] = [[ixx, -ixy, -ixz], [-ixy, iyy, -iyz], [-ixz, -iyz, izz]]
+            ixy, j13, iyz = (f[f"inertia/i{a}-slugs_ft2"] for a in ("xy", "xz", "yz"))
+            out[i] = [[ixx, -ixy, j13], [-ixy, iyy, -iyz], [j13, -iyz, izz]]
         return out * SLUGFT2_TO_KGM2
 
     def mass_kg(self) -> np.ndarray:

@@ -24,9 +24,11 @@ ways (measured facts in docs/jsbsim.md §2-3; the other types in docs/aircraft.m
 
 For a type other than the A4 (:func:`transform_xml`), (b) also removes the stock FCS
 systems that hold the channels (F4N), writes each surface to the properties the stock
-aerodynamics read with the type's factor (the T38 reads normalised positions), and links
-every engine's throttle position to ``fcs/throttle-cmd-norm`` (engine 0), so one throttle
-command drives all engines as FGTrim's does.
+aerodynamics read with the type's factor (the T38 reads normalised positions), holds the
+type's ``JetType.held_zero`` properties at 0 (the F16's scheduled leading-edge flaps: the stock
+components writing them removed, the properties declared at 0), and links every engine's
+throttle position to ``fcs/throttle-cmd-norm`` (engine 0), so one throttle command drives all
+engines as FGTrim's does.
 
 The folder is keyed by a hash of the source XML, the jsbsim version, this builder's version
 and the surface limits (and, for the other types, their :class:`~aircraft.jet_types.JetType`),
@@ -365,6 +367,7 @@ def _direct_fcs_general(root: ET.Element, src: Path, jt: JetType, limits: Surfac
         root.insert(list(root).index(root.find("aerodynamics")), fcs)
     if not jt.fcs_systems:
         _replace_stock_channels(fcs, src, jt.model)
+    _hold_zero(fcs, jt.held_zero)
     _declare_commands(fcs)
     bounds = {"elevator": (limits.elevator_min_rad, limits.elevator_max_rad),
               "aileron": (-limits.aileron_max_rad, limits.aileron_max_rad),
@@ -380,6 +383,22 @@ def _direct_fcs_general(root: ET.Element, src: Path, jt: JetType, limits: Surfac
             _sub(g, "gain", _fmt(factor))
             _sub(g, "output", prop)
     _link_throttles(root, fcs)
+
+
+def _hold_zero(fcs: ET.Element, props: tuple[str, ...]) -> None:
+    """Hold ``props`` at 0 (``JetType.held_zero``, the F16's leading-edge flaps): remove every
+    stock component that writes one (named after it or with it as ``<output>``) and declare each
+    at 0, so components reading it (and the aerodynamics) see the clean configuration."""
+    held = set(props)
+    for ch in fcs.findall("channel"):
+        for comp in list(ch):
+            outs = {(el.text or "").strip() for el in comp.findall("output")}
+            if comp.get("name") in held or outs & held:
+                ch.remove(comp)
+    for i, prop in enumerate(props):
+        decl = ET.Element("property", {"value": "0"})
+        decl.text = prop
+        fcs.insert(i, decl)
 
 
 def _link_throttles(root: ET.Element, fcs: ET.Element) -> None:

@@ -8,7 +8,7 @@ the CSV (atomically; the A4's ``data/cross_validation.csv``, another type's
 Targets: α within 0.3°, elevator within 0.005 rad, throttle within 0.03, every mode's ωn
 within 15 %.
 
-Usage: ``python scripts/cross_validate.py [--model A4|T38|F4N|F80C|MD11|T37] [--csv PATH]``; exit status
+Usage: ``python scripts/cross_validate.py [--model A4|T38|F4N|F80C|MD11|T37|F16] [--csv PATH]``; exit status
 1 if a target is missed.
 """
 from __future__ import annotations

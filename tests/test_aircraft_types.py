@@ -35,7 +35,7 @@ def _csv(model: str) -> pd.DataFrame:
 @pytest.mark.parametrize("model, missing", [
     ("c172p", "no jet engine"),  # piston engine and propeller
     ("ah1s", "no jet engine"),  # rotorcraft: electric engines driving a rotor
-    ("f16", "lef-pos-rad"),  # leading-edge flaps outside the analytic form
+    ("fokker100", "reverser-angle-rad"),  # drag read off the thrust reversers, outside the analytic form
     ("f22", "helper function aero_ref_pt_shift_x"),  # a helper that is not a far-field constant
     ("no_such_model", "no JSBSim model"),
 ])
@@ -148,6 +148,56 @@ def test_jsbsim_fleet_trims_holds_and_drives_all_engines(model):
     t0, t1 = f["propulsion/engine[0]/thrust-lbs"], f["propulsion/engine[1]/thrust-lbs"]
     assert t0 == pytest.approx(t1, rel=1e-9)  # one throttle command drives both engines
     assert np.all(fleet.thrust_n() > T_trim)
+
+
+@pytest.mark.parametrize("model", ("T38", "F80C", "F16"))  # the types with a product of inertia Ixz
+def test_a_body_moment_accelerates_jsbsim_as_the_data_files_inertia_says(model):
+    """JSBSim's angular acceleration from a pure rolling moment is J⁻¹ M with the data file's J,
+    its product of inertia included, and the backend's own tensor is the same. Regression: JSBSim's
+    ``inertia/ixz-slugs_ft2`` is the element J13 = -Ixz, not the product (FGMassBalance.h), and both
+    the extraction and the backend once negated it, so the T38's r_dot had the wrong sign."""
+    from aircraft.jsbsim_fdm import JSBSimFleet
+
+    jt = JET_TYPES[model]
+    p = load_aircraft(jt.name)
+    assert abs(p.Ixz_kgm2) > 1.0
+    fleet = JSBSimFleet(2, aero_scale=1.0, aircraft=jt.name)
+    U = fleet.reset(jt.trim_speeds_mps[1], jt.trim_altitude_m, 0.0, 0.0, [0.0, 300.0])
+    np.testing.assert_allclose(fleet.inertia_kgm2()[1], p.inertia_kgm2, rtol=1e-5)
+    dM = np.array([[0.0, 0.0, 0.0], [0.02 * p.Ixx_kgm2, 0.0, 0.0]])  # 0.02 rad/s² of roll
+    fleet.set_disturbance_moment(dM)
+    fleet.step(U)
+    acc = fleet.angular_accel_rps2()
+    want = np.linalg.solve(p.inertia_kgm2, dM[1])
+    assert abs(want[2]) > 1e-4 * abs(want[0])  # the coupling is there to see
+    np.testing.assert_allclose(acc[1] - acc[0], want, rtol=1e-5, atol=1e-9 * abs(want[0]))
+
+
+def test_f16_copy_holds_its_leading_edge_flaps_and_flaperon_sum_at_zero():
+    """The stock F16 schedules its leading-edge flaps on α (0.262 rad above α 5°); the copy holds
+    them retracted, as the analytic twin assumes (``JetType.held_zero``), at any α."""
+    import xml.etree.ElementTree as ET
+
+    from aircraft.jsbsim_fdm import JSBSimFleet
+    from aircraft.jsbsim_model import built_model
+
+    held = JET_TYPES["F16"].held_zero
+    assert set(held) == {"fcs/lef-pos-rad", "fcs/flaperon-mix-rad"}
+    assert set(held) <= extract.HELD_ZERO_PROPERTIES
+    root = ET.parse(built_model(None, "F16").aircraft_dir / "f16" / "f16.xml").getroot()
+    fcs = root.find("flight_control")
+    decl = {(el.text or "").strip(): el.get("value") for el in fcs.findall("property")}
+    assert all(decl.get(p) == "0" for p in held)
+    writers = [c.get("name") for ch in fcs.findall("channel") for c in ch
+               if c.get("name") in held or {(o.text or "").strip() for o in c.findall("output")} & set(held)]
+    assert writers == []
+    fleet = JSBSimFleet(1, aero_scale=1.0, aircraft="f16")
+    U = fleet.reset(150.0, 3000.0, 0.0, 0.0, 0.0)
+    U[:, 1] -= 0.05  # nose up
+    fleet.step(U, n_steps=120)
+    f = fleet.exec_instance(0)
+    assert f["aero/alpha-rad"] > np.radians(5.0)  # where the stock schedule would deploy them
+    assert f["fcs/lef-pos-rad"] == 0.0 and f["fcs/flaperon-mix-rad"] == 0.0
 
 
 def test_t38_copy_writes_normalised_surfaces_and_f4n_drops_its_fcs_systems():

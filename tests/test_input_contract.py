@@ -77,7 +77,7 @@ SCENARIO_CASES = [
     ("fixed-same-point", edit("fixed = { 2 = 2, 3 = 3 }", "fixed = { 2 = 2, 3 = 2 }"), [], "fixed"),
     ("bank-95", edit("bank_limit_deg = 40.0", "bank_limit_deg = 95"), [], "bank_limit_deg"),
     ("k-psi-phi-duplicate", add("inner_loop", "k_psi_phi = 6.0"), [], "K_psi_phi"),
-    ("model-f16", edit('model = "a4"', 'model = "f16"'), [], "model"),
+    ("model-f22", edit('model = "a4"', 'model = "f22"'), [], "model"),
     ("heading-vs-track", edit("heading_deg = 0.0", "heading_deg = 90.0"), [], "heading_deg"),
     ("zmax-above-spacing", edit("z_max_m = 900.0", "z_max_m = 950.0"), [], "z_max_m"),
     ("zmax-above-rc", edit("comm_radius_m = 1800.0", "comm_radius_m = 850.0"), [], "z_max_m"),

@@ -203,7 +203,7 @@ def test_trim_outside_envelope_names_the_condition(V, cache):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"aircraft": "F16"}, "unknown JSBSim aircraft"),
+    ({"aircraft": "F22"}, "unknown JSBSim aircraft"),
     ({"aero_scale": 0.0}, "k > 0"),
     ({"aero_scale": -1.5}, "k > 0"),
     ({"aero_scale": {"lift": 1.5, "pitch": 0.0}}, "pitch"),

@@ -33,7 +33,7 @@ def test_the_model_key_takes_one_type_or_one_per_aircraft():
 @pytest.mark.parametrize("value, expected", [
     (["a4", "t38"], r"\[aircraft\] model = \[.*\]: expected one type for the fleet or 5 entries"),
     (["a4", "t38", "a4", "x99", "a4"], r"\[aircraft\] model\[3\] = \"x99\": expected one of 'a4'"),
-    ("f16", r"\[aircraft\] model = \"f16\": expected one of"),
+    ("f22", r"\[aircraft\] model = \"f22\": expected one of"),
 ])
 def test_bad_model_values_are_one_line_errors(value, expected):
     with pytest.raises(ScenarioError, match=expected) as exc:
