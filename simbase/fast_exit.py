@@ -3,7 +3,8 @@
 When ``python -m assembly.run`` has written its files, CPython's finalisation still tears down
 every module and object before the process ends. With numba's kernels, LLVM and JSBSim loaded
 this took 0.35–0.5 s on the 2-core machine, a fifth of what a fresh analytic run pays beyond the
-same mission in a warm process (docs/speed.md "What a user sees"). :func:`exit_now` does what that
+same mission in a warm process (docs/speed.md, "A fresh process against a warm one").
+:func:`exit_now` does what that
 finalisation does for the outside world, then ends the process at once:
 
 1. runs the ``atexit`` handlers (the kernel helper's stop, tqdm's, the standard library's) in
@@ -13,9 +14,10 @@ finalisation does for the outside world, then ends the process at once:
 
 What it skips: destructors of objects still alive and the modules' teardown, which write nothing
 the project relies on (every output goes through :mod:`simbase.files`' atomic writes, closed
-before the command returns). ``ASSEMBLY_FAST_EXIT=0`` makes :func:`exit_now` a plain
-``sys.exit``. Only the command lines' ``__main__`` blocks call it; a test calling ``main()``
-gets its return value as before.
+before the command returns). It is a plain ``sys.exit`` when ``ASSEMBLY_FAST_EXIT=0`` or when
+a profiler or tracer is active (``python -m cProfile``, coverage, a debugger: they write their
+results after the module returns). Only the command lines' ``__main__`` blocks call it; a test
+calling ``main()`` gets its return value as before.
 """
 from __future__ import annotations
 
@@ -37,7 +39,7 @@ def exit_now(code: int | None) -> NoReturn:
     code : int or None, the exit status
     """
     status = 0 if code is None else int(code)
-    if os.environ.get(ENV_SWITCH, "1") == "0":
+    if os.environ.get(ENV_SWITCH, "1") == "0" or sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(status)
     atexit._run_exitfuncs()  # CPython's own call at shutdown; the handlers run once
     for stream in (sys.stdout, sys.stderr):

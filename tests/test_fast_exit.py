@@ -29,6 +29,14 @@ def test_handlers_run_streams_flush_and_the_status_is_kept(tmp_path, switch):
     assert marker.read_text() == "first registered, ran last"
 
 
+def test_a_profiler_gets_the_plain_exit():
+    code = ("import sys\nfrom simbase.fast_exit import exit_now\nsys.setprofile(lambda *a: None)\n"
+            "try:\n    exit_now(4)\nexcept SystemExit as e:\n"
+            "    sys.setprofile(None)\n    print('plain', e.code)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert p.returncode == 0 and p.stdout.strip() == "plain 4"
+
+
 def _run(out: Path, switch: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "ASSEMBLY_FAST_EXIT": switch}
     return subprocess.run([sys.executable, "-m", "assembly.run", "--fdm", "analytic", "--no-plots", "--quiet",
