@@ -21,8 +21,8 @@ from pathlib import Path
 from aircraft.params import DATA_DIR
 from simbase.units import RAD_TO_DEG
 
-__all__ = ["CHECK_RESULTS_FILE", "BACKENDS", "GAIN_SETS", "criteria_limits", "load_check_results",
-           "failed_criteria", "cleared_types"]
+__all__ = ["CHECK_RESULTS_FILE", "BACKENDS", "GAIN_SETS", "CheckResultsError", "criteria_limits",
+           "load_check_results", "failed_criteria", "cleared_types"]
 
 CHECK_RESULTS_FILE = DATA_DIR / "inner_loop_checks.json"
 BACKENDS = ("analytic", "jsbsim")
@@ -43,23 +43,39 @@ def criteria_limits() -> dict:
             "duration_s": check.DEFAULT_DURATION_S}
 
 
+class CheckResultsError(ValueError):
+    """The results file is missing or unreadable (the message names it and what writes it)."""
+
+
 @lru_cache(maxsize=4)
 def _read(path: str) -> dict:
-    return json.loads(Path(path).read_text())
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckResultsError(f"{path}: cannot read the recorded inner-loop checks ({exc}); "
+                                "python scripts/inner_loop_checks.py writes them") from exc
+    if not isinstance(doc, dict) or not isinstance(doc.get("types"), dict):
+        raise CheckResultsError(f"{path}: expected the recorded inner-loop checks (a 'types' table); "
+                                "python scripts/inner_loop_checks.py writes them")
+    return doc
 
 
-def load_check_results(path: Path | str = CHECK_RESULTS_FILE) -> dict:
+def load_check_results(path: Path | str | None = None) -> dict:
     """The results file as a dict: ``{"limits": ..., "types": {model: {backend: {gains: entry}}}}``.
 
     Each entry is ``{"passed": bool, "status": str, "criteria": [Criterion.to_json(), ...],
     "speed_allowances_s": [...]}``.
 
+    Parameters
+    ----------
+    path : path, optional, default :data:`CHECK_RESULTS_FILE`
+
     Raises
     ------
-    FileNotFoundError
-        No results file (run ``python scripts/inner_loop_checks.py``).
+    CheckResultsError
+        No results file, or not one (run ``python scripts/inner_loop_checks.py``).
     """
-    return _read(str(Path(path).resolve()))
+    return _read(str(Path(CHECK_RESULTS_FILE if path is None else path).resolve()))
 
 
 def failed_criteria(model: str, gains: str = "rule", results: dict | None = None) -> dict[str, list[str]]:

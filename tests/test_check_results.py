@@ -89,6 +89,21 @@ def test_a_type_not_cleared_is_refused_unless_the_scenario_says_so(results):
     assert m in sc.aircraft.models
 
 
+def test_a_missing_results_file_is_one_line(tmp_path, monkeypatch):
+    from aircraft import check_results
+
+    monkeypatch.setattr(check_results, "CHECK_RESULTS_FILE", tmp_path / "none.json")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("paper")
+    msg = str(info.value)
+    assert "\n" not in msg and "none.json" in msg and "scripts/inner_loop_checks.py" in msg
+    assert "checked_types_only" in msg
+    (tmp_path / "bad.json").write_text("[1, 2]")
+    monkeypatch.setattr(check_results, "CHECK_RESULTS_FILE", tmp_path / "bad.json")
+    with pytest.raises(ScenarioError, match="a 'types' table"):
+        load_scenario("paper")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["a4", "t38"])
 def test_the_analytic_record_is_what_a_fresh_run_gives(model, results):

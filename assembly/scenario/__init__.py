@@ -1055,7 +1055,12 @@ class _Checks:
 
         for m in ac.types:
             gains = "default" if m == "a4" or ac.other_type_gains == "inner_loop" else "rule"
-            failed = failed_criteria(m, gains)
+            try:
+                failed = failed_criteria(m, gains)
+            except ValueError as exc:  # the results file missing or unreadable
+                raise self.err("aircraft", "checked_types_only", True,
+                               f"the recorded inner-loop checks ({' '.join(str(exc).split())}), or false "
+                               "to fly the types unchecked") from None
             if failed:
                 what = "; ".join(f"{b}: {', '.join(v)}" for b, v in failed.items())
                 cleared = ", ".join(cleared_types(gains))
