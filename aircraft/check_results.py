@@ -6,7 +6,10 @@
 from the full 120 s check (``python scripts/inner_loop_checks.py`` writes it). It also records
 the limits it was judged against, so a change of the criteria shows as a stale file.
 
-A type is **cleared** for a gain set when it passed on both backends. A scenario flies only
+Each record also holds the SHA-256 of the type's data file it was flown with
+(:func:`data_sha256`); a record whose data file has changed since counts as not checked (a
+re-extracted type must be flown again). A type is **cleared** for a gain set when it passed on
+both backends. A scenario flies only
 cleared types unless it says ``[aircraft] checked_types_only = false`` (docs/aircraft.md
 "Which types a fleet may fly"): the ESO and backstepping gains of one airframe may not be stable
 on another, and a type whose loop misses the check's bank or saturation limits would fly the
@@ -22,7 +25,7 @@ from aircraft.params import DATA_DIR
 from simbase.units import RAD_TO_DEG
 
 __all__ = ["CHECK_RESULTS_FILE", "BACKENDS", "GAIN_SETS", "CheckResultsError", "criteria_limits",
-           "load_check_results", "failed_criteria", "cleared_types"]
+           "data_sha256", "load_check_results", "failed_criteria", "cleared_types"]
 
 CHECK_RESULTS_FILE = DATA_DIR / "inner_loop_checks.json"
 BACKENDS = ("analytic", "jsbsim")
@@ -45,6 +48,15 @@ def criteria_limits() -> dict:
 
 class CheckResultsError(ValueError):
     """The results file is missing or unreadable (the message names it and what writes it)."""
+
+
+def data_sha256(model: str) -> str:
+    """SHA-256 (hex) of ``data/aircraft/<model>.toml``, the data a check was flown with."""
+    import hashlib
+
+    from aircraft.params import AIRCRAFT_DIR
+
+    return hashlib.sha256((AIRCRAFT_DIR / f"{str(model).lower()}.toml").read_bytes()).hexdigest()
 
 
 @lru_cache(maxsize=4)
@@ -81,7 +93,8 @@ def load_check_results(path: Path | str | None = None) -> dict:
 def failed_criteria(model: str, gains: str = "rule", results: dict | None = None) -> dict[str, list[str]]:
     """What ``model`` failed with ``gains``, per backend (``{}``: cleared).
 
-    A backend with no record counts as failed (``["not checked"]``).
+    A backend with no record counts as failed (``["not checked"]``), and so does a record flown
+    with other data than today's data file (``["not checked with today's data file"]``).
 
     Parameters
     ----------
@@ -94,10 +107,15 @@ def failed_criteria(model: str, gains: str = "rule", results: dict | None = None
     res = load_check_results() if results is None else results
     by_backend = res.get("types", {}).get(str(model).lower(), {})
     out = {}
+    sha = None
     for backend in BACKENDS:
         entry = by_backend.get(backend, {}).get(gains)
+        if entry is not None and "data_sha256" in entry:
+            sha = data_sha256(model) if sha is None else sha
         if entry is None:
             out[backend] = ["not checked"]
+        elif "data_sha256" in entry and entry["data_sha256"] != sha:
+            out[backend] = ["not checked with today's data file"]
         elif not entry["passed"]:
             out[backend] = [c["name"] for c in entry["criteria"] if not c["passed"]] or [entry["status"]]
     return out

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from aircraft import inner_loop_check as check
-from aircraft.check_results import BACKENDS, CHECK_RESULTS_FILE, GAIN_SETS, criteria_limits
+from aircraft.check_results import BACKENDS, CHECK_RESULTS_FILE, GAIN_SETS, criteria_limits, data_sha256
 from aircraft.params import available_aircraft, load_aircraft
 from simbase.files import atomic_write_text
 
@@ -29,7 +29,7 @@ def _entry(model: str, backend: str, gains: str) -> dict:
     params = load_aircraft(model)
     rec = check.run_inner_loop(backend, gains=check.gains_of(gains, params), model=model)
     crit = check.evaluate(rec)
-    return {"passed": all(c.passed for c in crit), "status": rec["status"],
+    return {"passed": all(c.passed for c in crit), "status": rec["status"], "data_sha256": data_sha256(model),
             "criteria": [c.to_json() for c in crit],
             "speed_allowances_s": [float(d) for d in rec["speed_allowances_s"]]}
 

@@ -19,6 +19,7 @@ from aircraft.check_results import (
     GAIN_SETS,
     cleared_types,
     criteria_limits,
+    data_sha256,
     failed_criteria,
     load_check_results,
 )
@@ -38,8 +39,12 @@ def test_every_type_backend_and_gain_set_is_recorded(results):
                 assert g in results["types"][m][b], (m, b, g)
 
 
-def test_the_record_was_judged_against_todays_limits(results):
+def test_the_record_was_judged_against_todays_limits_and_data(results):
     assert results["limits"] == criteria_limits()
+    for m, by_backend in results["types"].items():
+        for by_gains in by_backend.values():
+            for e in by_gains.values():
+                assert e["data_sha256"] == data_sha256(m), f"{m}: re-extracted since its check"
 
 
 def test_each_verdict_follows_from_its_values(results):
@@ -60,9 +65,14 @@ def test_the_a4_is_cleared_with_its_paper_gains_and_the_rule_alike(results):
     assert "a4" in cleared_types("default", results) and "a4" in cleared_types("rule", results)
 
 
-def test_a_missing_record_counts_as_failed():
+def test_a_missing_or_stale_record_counts_as_failed(results):
     fake = {"types": {"x": {"analytic": {"rule": {"passed": True, "status": "ok", "criteria": []}}}}}
     assert failed_criteria("x", "rule", fake) == {"jsbsim": ["not checked"]}
+    stale = {"types": {"t38": {b: {"rule": {**results["types"]["t38"][b]["rule"], "data_sha256": "0" * 64}}
+                               for b in BACKENDS}}}
+    assert results["types"]["t38"]["analytic"]["rule"]["passed"] and not failed_criteria("t38", "rule")
+    want = {b: ["not checked with today's data file"] for b in BACKENDS}
+    assert failed_criteria("t38", "rule", stale) == want
     assert failed_criteria("y", "rule", fake) == {b: ["not checked"] for b in BACKENDS}
     with pytest.raises(ValueError, match="gains 'tuned'"):
         failed_criteria("x", "tuned", fake)
