@@ -99,6 +99,21 @@ def test_a_type_not_cleared_is_refused_unless_the_scenario_says_so(results):
     assert m in sc.aircraft.models
 
 
+def test_the_docs_table_is_the_recorded_one(results):
+    """docs/model.md §14.2 shows ``python scripts/inner_loop_checks.py --table`` of the shipped file."""
+    import importlib.util
+
+    from aircraft.params import DATA_DIR
+
+    path = DATA_DIR.parent / "scripts" / "inner_loop_checks.py"
+    spec = importlib.util.spec_from_file_location("inner_loop_checks", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    table = mod.table(results)
+    assert table.count("\n") > 2 * len(results["types"])
+    assert table in (DATA_DIR.parent / "docs" / "model.md").read_text()
+
+
 def test_a_missing_results_file_is_one_line(tmp_path, monkeypatch):
     from aircraft import check_results
 
