@@ -655,7 +655,7 @@ def build(xml_path: Path, jt: JetType | None = None) -> tuple[str, dict]:
         "Ixx_kgm2": fdm["inertia/ixx-slugs_ft2"] * SLUGFT2_TO_KGM2,
         "Iyy_kgm2": fdm["inertia/iyy-slugs_ft2"] * SLUGFT2_TO_KGM2,
         "Izz_kgm2": fdm["inertia/izz-slugs_ft2"] * SLUGFT2_TO_KGM2,
-        # JSBSim's inertia/ixz-slugs_ft2 is the matrix element J13 = -Ixz (FGMassBalance.h:
+        # JSBSim's inertia/ixz-slugs_ft2 is the matrix element J13 = -Ixz (JSBSim's FGMassBalance class:
         # GetIxz() returns mJ(1,3), while GetIxy() and GetIyz() return -mJ(1,2) and -mJ(2,3)); the
         # data file holds the product of inertia Ixz = integral of x z dm, so the element negated.
         "Ixz_kgm2": -fdm["inertia/ixz-slugs_ft2"] * SLUGFT2_TO_KGM2,

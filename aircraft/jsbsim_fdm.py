@@ -776,7 +776,7 @@ class JSBSimFleet:
         """Current body-axis inertia tensors (N, 3, 3), kg m²: [[Ixx, -Ixy, -Ixz], ...] with the
         products of inertia Ixy = ∫xy dm, Ixz = ∫xz dm, Iyz = ∫yz dm.
 
-        JSBSim's properties are not alike (FGMassBalance.h): ``inertia/ixy-slugs_ft2`` and
+        JSBSim's properties are not alike (its FGMassBalance class): ``inertia/ixy-slugs_ft2`` and
         ``inertia/iyz-slugs_ft2`` are the products (-J12, -J23), but ``inertia/ixz-slugs_ft2`` is
         the element J13 = -Ixz itself, so it goes into the tensor as it is.
         """

@@ -154,8 +154,9 @@ def test_jsbsim_fleet_trims_holds_and_drives_all_engines(model):
 def test_a_body_moment_accelerates_jsbsim_as_the_data_files_inertia_says(model):
     """JSBSim's angular acceleration from a pure rolling moment is J⁻¹ M with the data file's J,
     its product of inertia included, and the backend's own tensor is the same. Regression: JSBSim's
-    ``inertia/ixz-slugs_ft2`` is the element J13 = -Ixz, not the product (FGMassBalance.h), and both
-    the extraction and the backend once negated it, so the T38's r_dot had the wrong sign."""
+    ``inertia/ixz-slugs_ft2`` is the element J13 = -Ixz, not the product (JSBSim's FGMassBalance
+    class), and both the extraction and the backend once negated it, so the T38's r_dot had the
+    wrong sign."""
     from aircraft.jsbsim_fdm import JSBSimFleet
 
     jt = JET_TYPES[model]

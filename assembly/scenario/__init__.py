@@ -220,6 +220,11 @@ class AircraftSet(Section):
         """The distinct types of the fleet, in order of first appearance."""
         return tuple(dict.fromkeys(self.models))
 
+    def gain_set(self, model: str) -> str:
+        """The gains type ``model`` flies: ``"default"`` (the [inner_loop] table's; always the A4's)
+        or ``"rule"`` (:func:`aircraft.gain_rule.gains_for`), by ``other_type_gains``."""
+        return "default" if model == "a4" or self.other_type_gains == "inner_loop" else "rule"
+
 
 @dataclass(frozen=True)
 class Speeds(Section):
@@ -784,7 +789,7 @@ class Scenario:
         base = self.inner_loop_gains()
         out = {}
         for m in self.aircraft.types:
-            if m == "a4" or self.aircraft.other_type_gains == "inner_loop":
+            if self.aircraft.gain_set(m) == "default":
                 out[m] = base
             else:
                 from aircraft import gains_for
@@ -1054,7 +1059,7 @@ class _Checks:
         from aircraft import cleared_types, failed_criteria
 
         for m in ac.types:
-            gains = "default" if m == "a4" or ac.other_type_gains == "inner_loop" else "rule"
+            gains = ac.gain_set(m)
             try:
                 failed = failed_criteria(m, gains)
             except ValueError as exc:  # the results file missing or unreadable
